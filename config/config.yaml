@@ -1,0 +1,58 @@
+# gspknn configuration: the defaults that reproduce the paper (GS-PKNN).
+# Every key is described in gspknn/schemas/config.schema.yaml, which validates this file.
+
+# Master seed; every stage derives its own random stream from it.
+seed: 20240613
+
+# Terrain map (paper section II, Fig. 1a): 300 km^2 in 5490 rasters.
+terrain:
+  # synthetic | jacksboro (the USGS DEM matplotlib ships) | geotiff (your own rasters)
+  source: synthetic
+  # Soil table: per soil ID the mean and standard deviation of c (kPa) and phi (deg).
+  # This copy is the paper's Table I.
+  soil_table: config/soils_table1.csv
+  # Correlation length (m) of the c and phi fields within the soil zones.
+  parameter_correlation_m: 800.0
+  # Correlation length (m) of the synthetic soil zones (synthetic and jacksboro sources).
+  soil_correlation_m: 2500.0
+  synthetic:
+    rows: 61                     # 61 x 90 = 5490 rasters
+    cols: 90
+    cell_size_m: 234.0           # 5490 x 234^2 m^2 = 300.6 km^2
+    spectral_exponent: 3.6       # elevation power spectrum P(k) ~ k^-3.6
+    slope_quantile: 0.9          # relief scaled so that 90 % of rasters are below ...
+    slope_at_quantile_deg: 24.0  # ... 24 deg; the steepest reach well beyond 30 deg
+    base_elevation_m: 300.0      # elevation of the lowest raster
+    origin_xy: [500000.0, 3300000.0]  # nominal upper-left corner in the CRS below
+    crs: "EPSG:32649"
+  jacksboro:
+    block: 3                     # 3 x 3 source cells of 3 arc-seconds per raster
+  geotiff:
+    elevation: null              # path to an elevation GeoTIFF (metres, with a CRS)
+    soil_id: null                # path to a soil-ID GeoTIFF on the same grid
+
+# Training designs (section III-A) and held-out validation terrains.
+sampling:
+  sizes: [220, 440, 660]         # nested: each design contains the smaller ones
+  methods: [gaussian, random, lhs]
+  slope_deg: [0.0, 30.0]         # systematic slope sampling range (vehicle limit)
+  domain:                        # parameter box of random sampling and LHS (Table IV)
+    c_kpa: [3.0, 17.0]
+    phi_deg: [10.0, 50.0]
+  lhs_optimization: null         # or random-cd / lloyd (scipy.stats.qmc)
+  validation_sizes: [20, 200]    # Table V's 20 and a larger set for an honest accuracy
+
+# Simulator settings that affect a co-simulation's result; they enter every terrain id.
+cosim:
+  terrain: dem                   # rigid | bekker | dem
+  settings: {}
+
+# MLflow tracking on a SQLite store under results/ (no server).
+tracking:
+  enabled: true
+  uri: sqlite:///results/mlflow.db
+  experiment: gspknn
+
+# Plot settings.
+preview:
+  dpi: 120

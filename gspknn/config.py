@@ -1,0 +1,136 @@
+"""Configuration: the JSON schema, readable validation errors, and canonical JSON.
+
+The same schema validates the merged Snakemake config (``workflow/rules/common.smk``) and the
+subtree each CLI stage receives through ``--params``, so a bad value is caught with the same
+message whichever way a stage is started. Errors name the field by its dotted path.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from functools import cache
+from importlib import resources
+from typing import Any
+
+import yaml
+from jsonschema import Draft202012Validator, validators
+
+SCHEMA_RESOURCE = "schemas/config.schema.yaml"
+
+
+class ConfigError(ValueError):
+    """A configuration value of the wrong type, out of range, or inconsistent with another."""
+
+
+@cache
+def _schema_text() -> str:
+    return resources.files("gspknn").joinpath(SCHEMA_RESOURCE).read_text()
+
+
+def load_schema() -> dict[str, Any]:
+    """The config JSON schema (a fresh copy)."""
+    return yaml.safe_load(_schema_text())
+
+
+def _with_defaults(validator_class: type) -> type:
+    """Extend a validator so that it fills in ``default`` values, as snakemake.utils does."""
+    validate_properties = validator_class.VALIDATORS["properties"]
+
+    def set_defaults(validator, properties, instance, schema):  # type: ignore[no-untyped-def]
+        if isinstance(instance, dict):
+            for name, sub in properties.items():
+                if "default" in sub and name not in instance:
+                    instance[name] = copy.deepcopy(sub["default"])
+        yield from validate_properties(validator, properties, instance, schema)
+
+    return validators.extend(validator_class, {"properties": set_defaults})
+
+
+_Filling = _with_defaults(Draft202012Validator)
+
+
+def _path(prefix: str, error_path: Any) -> str:
+    out = prefix
+    for part in error_path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "<config>"
+
+
+def _schema_errors(instance: Any, schema: dict[str, Any], prefix: str) -> list[str]:
+    validator = _Filling(schema)
+    errors = sorted(validator.iter_errors(instance), key=lambda e: list(map(str, e.path)))
+    return [f"{_path(prefix, e.path)}: {e.message}" for e in errors]
+
+
+def _ordered_pair(errors: list[str], value: Any, where: str) -> None:
+    if isinstance(value, list) and len(value) == 2 and not value[0] < value[1]:
+        errors.append(f"{where}: range must be [min, max] with min < max, got {value}")
+
+
+def _semantic_errors(section: str, node: Any) -> list[str]:
+    """Checks a JSON schema cannot express (ordered ranges, conditional requirements)."""
+    errors: list[str] = []
+    if not isinstance(node, dict):
+        return errors
+    if section == "sampling":
+        _ordered_pair(errors, node.get("slope_deg"), "sampling.slope_deg")
+        domain = node.get("domain", {})
+        for key in ("c_kpa", "phi_deg"):
+            _ordered_pair(errors, domain.get(key), f"sampling.domain.{key}")
+    if section == "terrain" and node.get("source") == "geotiff":
+        for key in ("elevation", "soil_id"):
+            if not node.get("geotiff", {}).get(key):
+                errors.append(f"terrain.geotiff.{key}: required when terrain.source is geotiff")
+    return errors
+
+
+def _raise(errors: list[str], what: str) -> None:
+    if errors:
+        lines = "\n".join(f"  - {e}" for e in errors)
+        raise ConfigError(f"invalid {what} ({len(errors)} error(s)):\n{lines}")
+
+
+def check_consistency(config: dict[str, Any]) -> dict[str, Any]:
+    """What a JSON schema cannot say: ordered ranges and conditional requirements.
+
+    Run after the schema check (``snakemake.utils.validate`` in the workflow, or
+    :func:`validate_config`); raises :class:`ConfigError` naming each field at fault.
+    """
+    errors: list[str] = []
+    for section, node in config.items():
+        errors += _semantic_errors(section, node)
+    _raise(errors, "config")
+    return config
+
+
+def validate_config(config: dict[str, Any]) -> dict[str, Any]:
+    """Validate a whole config in place (defaults filled in) and return it.
+
+    Raises :class:`ConfigError` listing every problem with its dotted field path.
+    """
+    _raise(_schema_errors(config, load_schema(), ""), "config")
+    return check_consistency(config)
+
+
+def validate_section(section: str, node: Any) -> Any:
+    """Validate one top-level config subtree (as passed to a CLI stage) in place."""
+    schema = load_schema()
+    if section not in schema["properties"]:
+        raise ConfigError(f"unknown config section {section!r}")
+    errors = _schema_errors(node, schema["properties"][section], section)
+    if not errors:
+        errors = _semantic_errors(section, node)
+    _raise(errors, f"config section {section!r}")
+    return node
+
+
+def canonical_json(obj: Any) -> str:
+    """Deterministic JSON (sorted keys, no spaces): the form that rules pass and ids hash."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def content_hash(obj: Any, length: int = 16) -> str:
+    """A stable hexadecimal digest of ``obj``'s canonical JSON."""
+    return hashlib.sha256(canonical_json(obj).encode()).hexdigest()[:length]

@@ -1,0 +1,94 @@
+"""Thin I/O at the edges: atomic Parquet, CSV, JSON and PNG writes.
+
+Every writer goes through :func:`atomic_path`: the file is written under a temporary name in the
+destination folder and renamed into place only when complete, so a killed job never leaves a
+half-written output behind (``os.replace`` is atomic on POSIX within one file system).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+
+class InputError(ValueError):
+    """A bad input file or value; the message names the file or field and what is wrong."""
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it to ``path`` on success, delete on error."""
+    final = Path(path)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.chmod(tmp_path, 0o644)
+        os.replace(tmp_path, final)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+
+
+def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str], **metadata: str) -> None:
+    """Write ``df`` (index dropped) to Parquet atomically; ``metadata`` goes into the schema.
+
+    The bytes depend only on the data, the metadata and the library versions, so the same
+    inputs give byte-identical files (the determinism tests rely on it).
+    """
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    if metadata:
+        meta = dict(table.schema.metadata or {})
+        meta.update({k.encode(): v.encode() for k, v in metadata.items()})
+        table = table.replace_schema_metadata(meta)
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+
+
+def read_parquet(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """Read a Parquet file, turning a missing or corrupt file into an :class:`InputError`."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: file not found")
+    try:
+        return pq.read_table(p).to_pandas()
+    except (pa.ArrowException, OSError) as exc:
+        raise InputError(f"{p}: not a readable Parquet file ({exc})") from exc
+
+
+def parquet_metadata(path: str | os.PathLike[str]) -> dict[str, str]:
+    """The key-value metadata stored by :func:`write_parquet` (pandas' own entry left out)."""
+    meta = pq.read_schema(path).metadata or {}
+    return {k.decode(): v.decode() for k, v in meta.items() if k != b"pandas"}
+
+
+def write_json(obj: Any, path: str | os.PathLike[str]) -> None:
+    """Write ``obj`` as sorted, indented JSON atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def write_text(text: str, path: str | os.PathLike[str]) -> None:
+    """Write a text file atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def save_figure(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> None:
+    """Save a matplotlib figure atomically (format taken from the final name's suffix)."""
+    final = Path(path)
+    kwargs.setdefault("format", final.suffix.lstrip(".") or "png")
+    kwargs.setdefault("metadata", {"Software": None})
+    with atomic_path(final) as tmp:
+        fig.savefig(tmp, **kwargs)

@@ -1,0 +1,210 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: >-
+  Configuration of the gspknn workflow (config/config.yaml). Snakemake validates the merged
+  config against this schema before building the DAG; the gspknn CLI validates the subtree
+  each stage receives against the matching property.
+type: object
+additionalProperties: false
+required: [seed, terrain, sampling, cosim, tracking]
+properties:
+  seed:
+    type: integer
+    minimum: 0
+    default: 20240613
+    description: Master seed; every stage derives its own random stream from it.
+
+  terrain:
+    type: object
+    additionalProperties: false
+    required: [source, soil_table]
+    description: Terrain map (paper section II, Fig. 1a).
+    properties:
+      source:
+        type: string
+        enum: [synthetic, jacksboro, geotiff]
+        default: synthetic
+        description: >-
+          synthetic: spectral-synthesis elevation and five soil zones; jacksboro: the USGS
+          elevation model shipped with matplotlib; geotiff: the user's own rasters.
+      soil_table:
+        type: string
+        minLength: 1
+        default: config/soils_table1.csv
+        description: >-
+          CSV with columns soil_id, c_mean_kpa, c_std_kpa, phi_mean_deg, phi_std_deg (Table I).
+      parameter_correlation_m:
+        type: number
+        exclusiveMinimum: 0
+        default: 800.0
+        description: Correlation length of the c and phi fields drawn within the soil zones.
+      soil_correlation_m:
+        type: number
+        exclusiveMinimum: 0
+        default: 2500.0
+        description: Correlation length of the synthetic soil zones (synthetic and jacksboro).
+      synthetic:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: Settings of the synthetic map.
+        properties:
+          rows: {type: integer, minimum: 3, default: 61, description: Raster rows.}
+          cols: {type: integer, minimum: 3, default: 90, description: Raster columns.}
+          cell_size_m:
+            type: number
+            exclusiveMinimum: 0
+            default: 234.0
+            description: Raster edge length in metres (61 x 90 x 234^2 m^2 = 300.6 km^2).
+          spectral_exponent:
+            type: number
+            exclusiveMinimum: 0
+            default: 3.6
+            description: Exponent beta of the elevation power spectrum P(k) ~ k^-beta.
+          slope_quantile:
+            type: number
+            exclusiveMinimum: 0
+            exclusiveMaximum: 1
+            default: 0.9
+            description: Quantile of the slope distribution pinned by slope_at_quantile_deg.
+          slope_at_quantile_deg:
+            type: number
+            exclusiveMinimum: 0
+            exclusiveMaximum: 90
+            default: 24.0
+            description: Relief is scaled so that this quantile of slope has this value.
+          base_elevation_m: {type: number, default: 300.0, description: Elevation of the lowest raster (m).}
+          origin_xy:
+            type: array
+            items: {type: number}
+            minItems: 2
+            maxItems: 2
+            default: [500000.0, 3300000.0]
+            description: Upper-left corner (easting, northing) in the CRS below.
+          crs:
+            type: string
+            default: "EPSG:32649"
+            description: Projected CRS written into the GeoTIFFs (the placement is nominal).
+      jacksboro:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: Settings of the Jacksboro (USGS, 3 arc-second) elevation model.
+        properties:
+          block:
+            type: integer
+            minimum: 1
+            default: 3
+            description: Aggregate block x block source cells (mean elevation) into one raster.
+      geotiff:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: The user's own rasters (source geotiff).
+        properties:
+          elevation:
+            type: [string, "null"]
+            default: null
+            description: Elevation GeoTIFF (metres); must carry a CRS.
+          soil_id:
+            type: [string, "null"]
+            default: null
+            description: Soil-ID GeoTIFF on the same grid (shape, transform and CRS).
+
+  sampling:
+    type: object
+    additionalProperties: false
+    required: [sizes, methods, slope_deg, domain, validation_sizes]
+    description: Training designs (section III-A) and held-out validation terrains.
+    properties:
+      sizes:
+        type: array
+        items: {type: integer, minimum: 1}
+        minItems: 1
+        uniqueItems: true
+        default: [220, 440, 660]
+        description: Design sizes; designs of one method are nested.
+      methods:
+        type: array
+        items: {type: string, enum: [gaussian, random, lhs]}
+        minItems: 1
+        uniqueItems: true
+        default: [gaussian, random, lhs]
+        description: Sampling methods; gaussian is the paper's GS, the others are for Table IV.
+      slope_deg:
+        type: array
+        items: {type: number, minimum: 0, exclusiveMaximum: 90}
+        minItems: 2
+        maxItems: 2
+        default: [0.0, 30.0]
+        description: Slope range [min, max] in degrees (systematic sampling for GS).
+      domain:
+        type: object
+        additionalProperties: false
+        required: [c_kpa, phi_deg]
+        description: Parameter domain of random sampling and LHS.
+        properties:
+          c_kpa:
+            type: array
+            items: {type: number, minimum: 0}
+            minItems: 2
+            maxItems: 2
+            default: [3.0, 17.0]
+            description: Cohesion range [min, max] in kPa.
+          phi_deg:
+            type: array
+            items: {type: number, minimum: 0, exclusiveMaximum: 90}
+            minItems: 2
+            maxItems: 2
+            default: [10.0, 50.0]
+            description: Friction-angle range [min, max] in degrees.
+      lhs_optimization:
+        type: [string, "null"]
+        enum: [null, random-cd, lloyd]
+        default: null
+        description: Optional scipy.stats.qmc.LatinHypercube optimisation of each slice.
+      validation_sizes:
+        type: array
+        items: {type: integer, minimum: 1}
+        minItems: 1
+        uniqueItems: true
+        default: [20, 200]
+        description: Held-out random rasters (nested), disjoint from every training design.
+
+  cosim:
+    type: object
+    additionalProperties: false
+    required: [terrain]
+    description: >-
+      Simulator settings that affect a co-simulation's result. They enter every terrain's
+      content id, so changing them gives new ids and new simulations.
+    properties:
+      terrain:
+        type: string
+        enum: [rigid, bekker, dem]
+        default: dem
+        description: Wheel-terrain model of the co-simulation.
+      settings:
+        type: object
+        default: {}
+        description: Protocol and fidelity settings of the co-simulation stage.
+
+  tracking:
+    type: object
+    additionalProperties: false
+    required: [enabled]
+    description: MLflow experiment tracking (SQLite store, no server).
+    properties:
+      enabled: {type: boolean, default: true, description: Log runs to MLflow.}
+      uri:
+        type: string
+        default: sqlite:///results/mlflow.db
+        description: MLflow tracking URI.
+      experiment: {type: string, minLength: 1, default: gspknn, description: Experiment name.}
+
+  preview:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Plot settings of the terrain preview.
+    properties:
+      dpi: {type: integer, minimum: 30, maximum: 600, default: 120, description: PNG dpi.}
