@@ -1,0 +1,77 @@
+"""Shared fixtures: the repository's configs, a small synthetic map, a workflow sandbox."""
+
+from __future__ import annotations
+
+import copy
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gspknn.config import validate_config
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def deep_update(base: dict, over: dict) -> dict:
+    """Snakemake's merge of --configfile over configfile: recursive dict update."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_update(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_config(name: str = "config.yaml") -> dict:
+    cfg = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
+    if name != "config.yaml":
+        cfg = deep_update(cfg, yaml.safe_load((REPO / "config" / name).read_text()))
+    return validate_config(cfg)
+
+
+@pytest.fixture
+def default_config() -> dict:
+    return load_config()
+
+
+@pytest.fixture
+def quick_config() -> dict:
+    return load_config("quick.yaml")
+
+
+@pytest.fixture
+def soil_table_path() -> Path:
+    return REPO / "config" / "soils_table1.csv"
+
+
+def copy_workflow(dest: Path) -> Path:
+    """A copy of the workflow's own files (no results, no caches) to run Snakemake in."""
+    for item in ("Snakefile", "workflow", "config", "envs", "gspknn/schemas"):
+        src = REPO / item
+        target = dest / item
+        if src.is_dir():
+            shutil.copytree(src, target, symlinks=True)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, target)
+    os.symlink("workflow/profiles", dest / "profiles")
+    return dest
+
+
+def run_snakemake(workdir: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    return subprocess.run(
+        [sys.executable, "-m", "snakemake", *args],
+        cwd=workdir,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

@@ -1,0 +1,59 @@
+"""Config validation: both shipped configs pass; bad values fail naming the field."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from gspknn.config import ConfigError, canonical_json, validate_config, validate_section
+from tests.conftest import load_config
+
+
+def test_shipped_configs_validate(default_config, quick_config) -> None:
+    assert default_config["sampling"]["sizes"] == [220, 440, 660]
+    assert quick_config["sampling"]["sizes"] == [12, 24]
+    s = default_config["terrain"]["synthetic"]
+    assert s["rows"] * s["cols"] == 5490
+    assert s["rows"] * s["cols"] * s["cell_size_m"] ** 2 / 1e6 == pytest.approx(300.6, abs=0.1)
+
+
+@pytest.mark.parametrize(
+    "path, value, field",
+    [
+        (("sampling", "sizes"), [0, 440], "sampling.sizes[0]"),
+        (("sampling", "slope_deg"), [30.0, 0.0], "sampling.slope_deg"),
+        (("sampling", "domain", "c_kpa"), [17.0, 3.0], "sampling.domain.c_kpa"),
+        (("sampling", "domain", "phi_deg"), [10.0, 95.0], "sampling.domain.phi_deg[1]"),
+        (("terrain", "synthetic", "rows"), "many", "terrain.synthetic.rows"),
+        (("terrain", "synthetic", "cell_size_m"), -5.0, "terrain.synthetic.cell_size_m"),
+        (("terrain", "source"), "lidar", "terrain.source"),
+        (("terrain", "parameter_correlation_m"), 0, "terrain.parameter_correlation_m"),
+        (("seed",), -1, "seed"),
+        (("tracking", "enabled"), "yes", "tracking.enabled"),
+    ],
+)
+def test_bad_value_names_the_field(path, value, field) -> None:
+    cfg = copy.deepcopy(load_config())
+    node = cfg
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    with pytest.raises(ConfigError) as err:
+        validate_config(cfg)
+    assert field in str(err.value)
+
+
+def test_unknown_key_and_geotiff_without_paths() -> None:
+    cfg = load_config()
+    cfg["sampling"]["sizez"] = [1]
+    with pytest.raises(ConfigError, match="sizez"):
+        validate_config(cfg)
+    with pytest.raises(ConfigError, match="terrain.geotiff.elevation"):
+        validate_section("terrain", {"source": "geotiff", "soil_table": "x.csv"})
+
+
+def test_section_defaults_are_filled_and_json_is_canonical() -> None:
+    node = validate_section("terrain", {"source": "synthetic", "soil_table": "x.csv"})
+    assert node["synthetic"]["rows"] == 61
+    assert canonical_json({"b": 1, "a": [1.5]}) == '{"a":[1.5],"b":1}'
