@@ -193,3 +193,13 @@ def test_validation_pool_too_small_is_a_clear_error(rasters) -> None:
     cfg["sampling"]["validation_sizes"] = [len(rasters)]
     with pytest.raises(ValueError, match="sampling.validation_sizes"):
         sample_designs(rasters, cfg["sampling"], cfg["cosim"], cfg["seed"])
+
+
+def test_validation_picks_stay_put_when_the_pool_changes(rasters) -> None:
+    from gspknn.sampling.designs import validation_sequence
+
+    cfg = load_config()["sampling"]
+    first = validation_sequence(rasters, 20, set(), cfg, 5)["raster_id"].tolist()
+    second = validation_sequence(rasters, 20, {first[3]}, cfg, 5)["raster_id"].tolist()
+    assert second[:19] == [r for r in first if r != first[3]]
+    assert second[19] not in first

@@ -173,17 +173,21 @@ def validation_sequence(
     """Held-out terrains: map rasters drawn uniformly at random, each with its own slope.
 
     Candidates are the rasters whose slope lies in the sampled slope range (the surrogate is
-    trained there) and whose soil parameters no training design used.
+    trained there) and whose soil parameters no training design used. Every raster of the map
+    gets a uniform random key, fixed by its position in the table, and the candidates with the
+    smallest keys are taken: a uniform draw without replacement whose picks stay put when the
+    candidate pool changes elsewhere (an edit to one soil moves only that soil's picks).
     """
     lo, hi = sampling["slope_deg"]
     ok = rasters["slope_deg"].between(lo, hi) & ~rasters["id"].isin(exclude_raster_ids)
-    pool = rasters.loc[ok]
-    if len(pool) < n:
+    if int(ok.sum()) < n:
         raise ValueError(
             f"sampling.validation_sizes: {n} validation terrains requested but only "
-            f"{len(pool)} rasters are eligible (slope in [{lo}, {hi}], unused by training)"
+            f"{int(ok.sum())} rasters are eligible (slope in [{lo}, {hi}], unused by training)"
         )
-    chosen = pool.iloc[_rng(seed, "validation").permutation(len(pool))[:n]]
+    keys = _rng(seed, "validation").random(len(rasters))
+    order = np.lexsort((np.arange(len(rasters)), keys))
+    chosen = rasters.iloc[order[ok.to_numpy()[order]][:n]]
     return pd.DataFrame(
         {
             "c_kpa": chosen["c_kpa"].to_numpy(),
