@@ -13,6 +13,7 @@ configfile: "config/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/terrain.smk"
 include: "workflow/rules/sampling.smk"
+include: "workflow/rules/cosim.smk"
 
 
 rule all:

@@ -44,8 +44,9 @@ sampling:
 
 # Simulator settings that affect a co-simulation's result; they enter every terrain id.
 cosim:
-  terrain: dem                   # rigid | bekker | dem
-  settings: {}
+  terrain: bekker                # rigid | bekker | dem (dem joins with the DEM engine)
+  settings: {}                   # protocol: dt, t_max, steady_threshold, steady_window, ...
+  vehicle: {}                    # overrides of the HMMWV parameters (Chrono's by default)
 
 # MLflow tracking on a SQLite store under results/ (no server).
 tracking:

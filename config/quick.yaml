@@ -5,7 +5,7 @@ terrain:
     rows: 24
     cols: 30
 sampling:
-  sizes: [12, 24]
-  validation_sizes: [4, 8]
+  sizes: [6, 12]
+  validation_sizes: [3, 6]
 tracking:
   experiment: gspknn-quick

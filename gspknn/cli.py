@@ -166,12 +166,91 @@ def run_sample(args: argparse.Namespace) -> None:
     log.info("%d designs, %d distinct terrains to simulate", len(designs), unique)
 
 
+# --- cosim ----------------------------------------------------------------------------------
+
+
+def add_cosim(sub: argparse._SubParsersAction) -> None:
+    p = _parser("cosim", sub, "Simulate the HMMWV on one terrain to its maximum attainable speed.")
+    p.add_argument("--c", type=float, required=True, help="Cohesion c (kPa).")
+    p.add_argument("--phi", type=float, required=True, help="Friction angle phi (deg).")
+    p.add_argument("--slope", type=float, required=True, help="Slope theta (deg), uphill.")
+    p.add_argument(
+        "--params", type=_json_arg, default={}, help="The cosim config (JSON); defaults if empty."
+    )
+    p.add_argument(
+        "--terrain",
+        choices=("rigid", "bekker", "dem"),
+        default=None,
+        help="Override the params' wheel-terrain model.",
+    )
+    p.add_argument(
+        "--terrain-id",
+        default=None,
+        help="Expected content id; the run refuses parameters that hash to another id.",
+    )
+    p.add_argument("--out", type=Path, default=None, help="Parquet record to write.")
+    p.add_argument("--trajectory", type=Path, default=None, help="Trajectory Parquet to write.")
+    p.add_argument("--plot", type=Path, default=None, help="Trajectory plot (PNG) to write.")
+    p.set_defaults(func=run_cosim)
+
+
+def run_cosim(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from gspknn.cosim.stage import cosimulate, plot_trajectory
+    from gspknn.io import save_figure, write_parquet
+    from gspknn.sampling import terrain_id
+
+    params = dict(args.params)
+    if args.terrain:
+        params["terrain"] = args.terrain
+    params = validate_section("cosim", params)
+    tid = terrain_id(args.c, args.phi, args.slope, params)
+    if args.terrain_id and args.terrain_id != tid:
+        raise ConfigError(
+            f"--terrain-id {args.terrain_id}: the given terrain and cosim settings hash to {tid}"
+        )
+    want_traj = args.trajectory is not None or args.plot is not None
+    record, trajectory = cosimulate(args.c, args.phi, args.slope, params, trajectory=want_traj)
+    row = {"terrain_id": tid, **record}
+    if args.out:
+        write_parquet(pd.DataFrame([row]), args.out)
+    if args.trajectory is not None and trajectory is not None:
+        write_parquet(trajectory, args.trajectory)
+    if args.plot is not None and trajectory is not None:
+        save_figure(plot_trajectory(trajectory, row), args.plot, dpi=110)
+    width = max(map(len, row))
+    print("\n".join(f"{k:<{width}}  {v}" for k, v in row.items()))
+
+
+def add_collect(sub: argparse._SubParsersAction) -> None:
+    p = _parser("collect", sub, "Join a design's manifest with its co-simulation records.")
+    p.add_argument("--manifest", type=Path, required=True, help="The design's manifest.")
+    p.add_argument("--runs", type=Path, nargs="*", default=[], help="Co-simulation records.")
+    p.add_argument("--out", type=Path, required=True, help="Dataset Parquet to write.")
+    p.set_defaults(func=run_collect)
+
+
+def run_collect(args: argparse.Namespace) -> None:
+    from gspknn.cosim.stage import collect_dataset
+    from gspknn.io import read_parquet, write_parquet
+
+    manifest = read_parquet(args.manifest)
+    runs = [read_parquet(p) for p in args.runs]
+    dataset = collect_dataset(manifest, runs)
+    write_parquet(dataset, args.out)
+    counts = dataset["status"].value_counts().to_dict()
+    log.info("%s: %d terrains, status %s", args.out.name, len(dataset), counts)
+
+
 # --- main ------------------------------------------------------------------------------------
 
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     add_terrain,
     add_plot_terrain,
     add_sample,
+    add_cosim,
+    add_collect,
 )
 
 

@@ -33,7 +33,7 @@ def _terrain_args(cfg: dict, out) -> list[str]:
 
 
 def _sample_args(cfg: dict, rasters, out) -> list[str]:
-    names = ["gs_12", "gs_24", "random_12", "random_24", "lhs_12", "lhs_24", "val_4", "val_8"]
+    names = ["gs_6", "gs_12", "random_6", "random_12", "lhs_6", "lhs_12", "val_3", "val_6"]
     return [
         "sample",
         "--rasters",
@@ -70,8 +70,8 @@ def test_terrain_plot_and_sample_stages(tmp_path) -> None:
     )
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
     assert main(_sample_args(cfg, tmp_path / "r.parquet", tmp_path)) == 0
-    gs = pd.read_parquet(tmp_path / "gs_24.parquet")
-    assert len(gs) == 24 and gs["terrain_id"].is_unique
+    gs = pd.read_parquet(tmp_path / "gs_12.parquet")
+    assert len(gs) == 12 and gs["terrain_id"].is_unique
     fits = pd.read_csv(tmp_path / "fits.csv")
     assert set(fits.columns) >= {"soil_id", "c_mean_kpa", "phi_std_deg"}
 

@@ -55,8 +55,8 @@ def test_quick_samples_run_for_real_and_repeat_byte_for_byte(tmp_path) -> None:
     for f in (
         "terrain/rasters.parquet",
         "terrain/preview.png",
-        "samples/gs_24.parquet",
-        "samples/val_8.parquet",
+        "samples/gs_12.parquet",
+        "samples/val_6.parquet",
         "samples/soil_gaussians.csv",
     ):
         assert (a / "results" / f).is_file()
@@ -76,7 +76,28 @@ def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
     res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/dpi.yaml")
     out = res.stdout + res.stderr
     assert "plot_terrain" in out and "rule sample:" not in out and "rule terrain:" not in out
-    (wd / "config" / "size.yaml").write_text("sampling:\n  validation_sizes: [4, 9]\n")
+    (wd / "config" / "size.yaml").write_text("sampling:\n  validation_sizes: [3, 7]\n")
     res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/size.yaml")
     out = res.stdout + res.stderr
     assert "sample" in out and "rule terrain:" not in out
+
+
+def test_quick_campaign_end_to_end(tmp_path) -> None:
+    import pandas as pd
+
+    wd = copy_workflow(tmp_path)
+    res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml")
+    assert res.returncode == 0, res.stdout + res.stderr
+    names = ["gs_6", "gs_12", "random_6", "random_12", "lhs_6", "lhs_12", "val_3", "val_6"]
+    data = {n: pd.read_parquet(wd / "results" / "datasets" / f"{n}.parquet") for n in names}
+    ids = set().union(*(set(d["terrain_id"]) for d in data.values()))
+    records = list((wd / "results" / "cosim").glob("t*.parquet"))
+    assert len(records) == len(ids) == 12 * 3 + 6  # nested designs share their simulations
+    for name, d in data.items():
+        assert len(d) == int(name.split("_")[1])
+        assert set(d["status"]) <= {"ok", "immobilised", "timeout", "failed"}
+        usable = d["status"].isin(["ok", "immobilised"])
+        assert d.loc[usable, "v_kmh"].ge(0).all() and d.loc[~usable, "v_kmh"].isna().all()
+    assert data["gs_12"]["terrain_id"].tolist()[:6] == data["gs_6"]["terrain_id"].tolist()
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml")
+    assert "Nothing to be done" in res.stdout + res.stderr

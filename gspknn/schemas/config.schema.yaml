@@ -186,7 +186,15 @@ properties:
       settings:
         type: object
         default: {}
-        description: Protocol and fidelity settings of the co-simulation stage.
+        description: >-
+          Protocol settings (gspknn.cosim.run.CosimSettings: dt, t_max, steady_threshold,
+          steady_window, ...); unknown keys are an error.
+      vehicle:
+        type: object
+        default: {}
+        description: >-
+          Overrides of the HMMWV parameters (gspknn.vehicle.hmmwv.HMMWVParams, Chrono's
+          values by default); unknown keys are an error.
 
   tracking:
     type: object

@@ -1,5 +1,8 @@
 # Config validation first, then the helpers every rule file uses.
 import json
+from pathlib import Path
+
+import pandas as pd
 
 from snakemake.utils import validate
 
@@ -26,8 +29,8 @@ def get_final_output():
     """Targets of the default rule, all: everything the implemented stages produce."""
     return [
         rules.plot_terrain.output.preview,
-        *rules.sample.output.manifests,
         rules.sample.output.fits,
+        *expand(rules.collect_dataset.output.dataset, design=DESIGNS),
     ]
 
 
@@ -38,3 +41,31 @@ def terrain_inputs(wildcards):
         inputs["elevation"] = config["terrain"]["geotiff"]["elevation"]
         inputs["soil_id"] = config["terrain"]["geotiff"]["soil_id"]
     return inputs
+
+
+def _manifests():
+    """The sampling checkpoint's manifests (raises until the checkpoint has run)."""
+    return checkpoints.sample.get().output.manifests
+
+
+def design_runs(wildcards):
+    """Co-simulation records of one design's terrains, from its manifest."""
+    manifest = next(m for m in _manifests() if Path(m).stem == wildcards.design)
+    ids = pd.read_parquet(manifest, columns=["terrain_id"])["terrain_id"]
+    return expand("results/cosim/{terrain_id}.parquet", terrain_id=ids)
+
+
+_TERRAINS = {}
+
+
+def terrain_parameters(terrain_id):
+    """(c, phi, slope) of a terrain id, looked up in the manifests (not an input of the job:
+    a rewritten manifest must not rerun simulations whose terrain did not change)."""
+    key = tuple((m, Path(m).stat().st_mtime_ns) for m in _manifests())
+    if key not in _TERRAINS:
+        cols = ["terrain_id", "c_kpa", "phi_deg", "slope_deg"]
+        table = pd.concat([pd.read_parquet(m, columns=cols) for m, _ in key])
+        _TERRAINS.clear()
+        _TERRAINS[key] = table.drop_duplicates("terrain_id").set_index("terrain_id")
+    row = _TERRAINS[key].loc[terrain_id]
+    return {k: repr(float(row[k])) for k in ("c_kpa", "phi_deg", "slope_deg")}

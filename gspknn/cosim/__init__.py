@@ -1,0 +1,53 @@
+"""Co-simulation stage: terrains behind one wheel-wrench interface and the v_max protocol."""
+
+from gspknn.cosim.run import (
+    CosimSettings,
+    RunRecord,
+    SteadyState,
+    TractionLimitError,
+    rigid_gradeability,
+    rigid_steady_state,
+    simulate,
+    simulate_vmax,
+)
+from gspknn.cosim.terrains import (
+    REPRESENTATIVE_PRESSURE_SINKAGE,
+    BekkerSoil,
+    BekkerWongTerrain,
+    RigidParams,
+    RigidTerrain,
+    Terrain,
+    WheelGeometry,
+    WheelKinematics,
+    WheelWrench,
+    WongReeceParams,
+    bekker_normal,
+    make_terrain,
+    static_sinkage,
+    wong_reece,
+)
+
+__all__ = [
+    "REPRESENTATIVE_PRESSURE_SINKAGE",
+    "BekkerSoil",
+    "BekkerWongTerrain",
+    "CosimSettings",
+    "RigidParams",
+    "RigidTerrain",
+    "RunRecord",
+    "SteadyState",
+    "Terrain",
+    "TractionLimitError",
+    "WheelGeometry",
+    "WheelKinematics",
+    "WheelWrench",
+    "WongReeceParams",
+    "bekker_normal",
+    "make_terrain",
+    "rigid_gradeability",
+    "rigid_steady_state",
+    "simulate",
+    "simulate_vmax",
+    "static_sinkage",
+    "wong_reece",
+]

@@ -1,0 +1,475 @@
+"""Maximum attainable speed v = J(H, x_soil, theta) (paper eq. 1, section III-C).
+
+Protocol: the HMMWV starts at rest on a plane inclined by theta (gravity rotated, driving
+straight uphill along +x), the throttle ramps to full, and the vehicle accelerates until steady
+state: the least-squares slope of v(t) over the last ``steady_window`` seconds stays below
+``steady_threshold`` with no gear shift in the window. v_max is the mean speed over that window.
+A vehicle that is not gaining speed while its mean speed is below ``immobile_speed`` (or its
+mean slip above ``immobile_slip``) is immobilised and records v_max = 0 with the reason. A run
+reaching ``t_max`` without steady state records status ``timeout`` and v_max = NaN; a
+non-finite state or a tipped chassis records ``failed`` and v_max = NaN. No other value is
+ever substituted.
+
+Stepping: Pinocchio's articulated-body algorithm with the wheel-terrain wrenches as external
+forces in each joint's local frame, semi-implicit Euler (v += dt a; q = integrate(q, v dt)).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+from scipy.optimize import brentq, fsolve
+
+from gspknn.cosim.terrains import (
+    RigidParams,
+    Terrain,
+    WheelGeometry,
+    WheelKinematics,
+    WongReeceParams,
+    make_terrain,
+    tyre_slip,
+)
+from gspknn.vehicle.hmmwv import (
+    G0,
+    HMMWVParams,
+    VehicleModel,
+    build_model,
+    initial_configuration,
+    step_dynamics,
+    suspension_forces,
+    wheel_states,
+    zero_forces,
+)
+from gspknn.vehicle.powertrain import (
+    RPM,
+    Powertrain,
+    ThrottleController,
+    _interp,
+    aero_drag,
+    engine_torque,
+    reflected_inertia,
+    wheel_torque,
+)
+
+
+@dataclass(frozen=True)
+class CosimSettings:
+    """Co-simulation settings (JSON-serialisable; a workflow passes them as a dict)."""
+
+    dt: float = 3e-3  # s, vehicle and terrain exchange step (4 ms converged, 5 ms unstable)
+    t_max: float = 60.0  # s, time cap
+    steady_threshold: float = 0.02  # m/s^2, |dv/dt| bound over the window
+    steady_window: float = 2.0  # s
+    t_min: float = 3.0  # s, earliest time for the steady and immobilised tests
+    sample_interval: float = 0.02  # s, speed sampling for the tests
+    check_interval: float = 0.1  # s
+    immobile_speed: float = 0.1  # m/s, mean speed below which the vehicle is immobilised
+    immobile_slip: float = 0.95  # mean slip above which the vehicle is immobilised
+    throttle_ramp: float = 0.5  # s, throttle 0 -> 1
+    max_tilt_deg: float = 60.0  # chassis roll or pitch beyond this: failed run
+    trajectory: bool = False  # keep a trajectory (t, v, slip, sinkage, ...) in the record
+    trajectory_interval: float = 0.05  # s
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None) -> CosimSettings:
+        """Build from a dict (e.g. parsed JSON); unknown keys raise ``TypeError``."""
+        d = dict(d or {})
+        bad = set(d) - {f.name for f in fields(cls)}
+        if bad:
+            raise TypeError(f"unknown cosim settings: {sorted(bad)}")
+        return cls(**d)
+
+    @classmethod
+    def from_json(cls, text: str) -> CosimSettings:
+        return cls.from_dict(json.loads(text))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class RunRecord:
+    """One co-simulation: inputs, result, diagnostics."""
+
+    terrain: str
+    c_kpa: float
+    phi_deg: float
+    slope_deg: float
+    v_max: float  # m/s; 0 if immobilised, NaN if timeout/failed
+    status: str  # ok | immobilised | timeout | failed
+    reason: str
+    mean_slip: float  # over the steady (or last) window
+    sinkage: float  # m, mean wheel sinkage over the window
+    time_to_steady: float  # s, start of the steady window; NaN if none
+    sim_time: float  # s
+    wall_time: float  # s
+    steps: int
+    v_final: float  # m/s, mean speed over the last window whatever the status
+    gear: int
+    engine_rpm: float
+    particles: int = 0
+    device: str = "cpu"
+    trajectory: pd.DataFrame | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Scalar fields only (the trajectory is left out)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "trajectory"}
+
+
+def _chassis_tilt(rot: np.ndarray) -> float:
+    """Angle between the chassis z axis and the terrain normal, deg."""
+    return float(np.degrees(np.arccos(np.clip(rot[2, 2], -1.0, 1.0))))
+
+
+def _slope_fit(t: np.ndarray, v: np.ndarray) -> float:
+    """Least-squares dv/dt over the samples."""
+    tc = t - t.mean()
+    return float(np.dot(tc, v - v.mean()) / np.dot(tc, tc))
+
+
+def simulate(
+    slope_deg: float,
+    terrain: Terrain,
+    vehicle: HMMWVParams | None = None,
+    settings: CosimSettings | None = None,
+    *,
+    terrain_kind: str = "custom",
+    c_kpa: float = float("nan"),
+    phi_deg: float = float("nan"),
+) -> RunRecord:
+    """Run the v_max protocol for one vehicle on one terrain object (any ``Terrain``).
+
+    Each step of ``settings.dt``: wheel poses and twists from the state (``wheel_states``) ->
+    ``terrain.contact`` -> powertrain (throttle, gear, wheel torques) -> suspension forces and
+    drag -> ABA with the wrenches as external forces -> ``terrain.step(dt)``. The vehicle starts
+    at rest with each wheel at ``terrain.rest_height`` of its static load times cos(theta).
+    ``wall_time`` covers the model build and the loop.
+    """
+    wall0 = time.perf_counter()
+    st = settings or CosimSettings()
+    p = vehicle or HMMWVParams()
+    vm: VehicleModel = build_model(p)
+    vm.set_gravity(slope_deg)
+    model = vm.model
+    data = model.createData()
+    pt = Powertrain(p.powertrain)
+    vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain))
+    throttle_of = ThrottleController(ramp_time=st.throttle_ramp)
+    cos_t = math.cos(math.radians(slope_deg))
+    heights = np.array([terrain.rest_height(w * cos_t) for w in p.static_wheel_loads()])
+    q = initial_configuration(vm, heights)
+    v = np.zeros(model.nv)
+    tau = np.zeros(model.nv)
+    fext = zero_forces(model)
+    com = np.asarray(p.chassis_com)
+    wheels = vm.wheels
+    iq_s, iv_s, iv_w = vm.iq_susp, vm.iv_susp, vm.iv_wheel
+    chassis = vm.chassis
+    drag_k = 0.5 * p.air_density * p.drag_coefficient * p.frontal_area
+    dt = st.dt
+    every = max(1, round(st.sample_interval / dt))
+    check_every = max(1, round(st.check_interval / dt))
+    traj_every = max(1, round(st.trajectory_interval / dt))
+    n_window = max(3, round(st.steady_window / (every * dt)))
+    n_steps = round(st.t_max / dt)
+    ts, vs, slips, sinks = [], [], [], []
+    traj: list[tuple[float, ...]] = []
+    gear_seen, t_last_shift = pt.gear, -math.inf
+    status, reason = "timeout", f"no steady state within t_max = {st.t_max} s"
+    steady_start = math.nan
+    step = 0
+    t = 0.0
+    vx = 0.0
+    rc = np.eye(3)
+    # a diverging run is caught by the finiteness check below and recorded as failed
+    with np.errstate(invalid="ignore", over="ignore"):
+        for step in range(1, n_steps + 1):
+            t = (step - 1) * dt
+            pos, rot, lin, ang, rc = wheel_states(vm, q, v)
+            wrench = terrain.contact(WheelKinematics(pos, rot, lin, ang))
+            vx = float(rc[0] @ v[:3])
+            throttle = throttle_of(t, vx)
+            t_wheel = pt.step(t, dt, throttle, v[iv_w])
+            if pt.gear != gear_seen:
+                vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain))
+                gear_seen, t_last_shift = pt.gear, t
+            tau[iv_s] = suspension_forces(q[iq_s], v[iv_s], vm)
+            tau[iv_w] = t_wheel
+            d = drag_k * v[0] * abs(v[0])
+            # drag (-D, 0, 0) in the chassis frame at its COM c: moment c x F = (0, -D c_z, D c_y)
+            fext[chassis] = pin.Force(
+                np.array([-d, 0.0, 0.0]), np.array([0.0, -d * com[2], d * com[1]])
+            )
+            f_loc = np.einsum("nji,nj->ni", rot, wrench.force)  # R_i^T F_i
+            m_loc = np.einsum("nji,nj->ni", rot, wrench.torque)
+            for k, j in enumerate(wheels):
+                fext[j] = pin.Force(f_loc[k], m_loc[k])
+            q, v, _ = step_dynamics(vm, data, q, v, tau, fext, dt)
+            terrain.step(dt)
+            if step % every == 0:
+                ts.append(t + dt)
+                vs.append(vx)
+                slips.append(float(wrench.slip.mean()))
+                sinks.append(float(wrench.sinkage.mean()))
+            if st.trajectory and step % traj_every == 0:
+                slip_now, sink_now = float(wrench.slip.mean()), float(wrench.sinkage.mean())
+                traj.append((t + dt, vx, slip_now, sink_now, pt.gear, pt.engine_rpm, throttle,
+                             float(q[0]), float(q[1])))  # fmt: skip
+            if step % check_every:
+                continue
+            if not (
+                np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and math.isfinite(pt.omega_e)
+            ):
+                status, reason = "failed", f"non-finite state at t = {t:.3f} s"
+                break
+            tilt = _chassis_tilt(rc)
+            if tilt > st.max_tilt_deg:
+                status, reason = "failed", f"chassis tilted {tilt:.0f} deg at t = {t:.3f} s"
+                break
+            if t + dt < st.t_min or len(vs) < n_window:
+                continue
+            tw, vw = np.array(ts[-n_window:]), np.array(vs[-n_window:])
+            mean_v, mean_s = float(vw.mean()), float(np.mean(slips[-n_window:]))
+            accel = _slope_fit(tw, vw)
+            stuck = mean_v < st.immobile_speed or mean_s > st.immobile_slip
+            if stuck and accel < st.steady_threshold:  # not gaining speed: not a launch transient
+                status = "immobilised"
+                if mean_s > st.immobile_slip:
+                    reason = f"slip -> 1 (mean slip {mean_s:.3f}, mean speed {mean_v:.3f} m/s)"
+                else:
+                    reason = f"speed -> 0 (mean speed {mean_v:.3f} m/s, mean slip {mean_s:.3f})"
+                break
+            if tw[0] >= t_last_shift and abs(accel) < st.steady_threshold:
+                status, reason, steady_start = "ok", "steady state", float(tw[0])
+                break
+    wall = time.perf_counter() - wall0
+    win = slice(-n_window, None)
+    v_final = float(np.mean(vs[win])) if vs else math.nan
+    v_max = {"ok": v_final, "immobilised": 0.0}.get(status, math.nan)
+    trajectory = None
+    if st.trajectory:
+        cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y"]
+        trajectory = pd.DataFrame(traj, columns=cols)
+    return RunRecord(
+        terrain=terrain_kind,
+        c_kpa=c_kpa,
+        phi_deg=phi_deg,
+        slope_deg=slope_deg,
+        v_max=v_max,
+        status=status,
+        reason=reason,
+        mean_slip=float(np.mean(slips[win])) if slips else math.nan,
+        sinkage=float(np.mean(sinks[win])) if sinks else math.nan,
+        time_to_steady=steady_start,
+        sim_time=t + dt,
+        wall_time=wall,
+        steps=step,
+        v_final=v_final,
+        gear=pt.gear,
+        engine_rpm=pt.engine_rpm,
+        trajectory=trajectory,
+    )
+
+
+def simulate_vmax(
+    c_kpa: float,
+    phi_deg: float,
+    slope_deg: float,
+    terrain: str = "rigid",
+    settings: CosimSettings | dict[str, Any] | None = None,
+    *,
+    vehicle: HMMWVParams | dict[str, Any] | None = None,
+    terrain_params: RigidParams | WongReeceParams | None = None,
+    pressure_sinkage: dict[str, float] | None = None,
+) -> RunRecord:
+    """Maximum attainable speed of the HMMWV on one terrain: the single entry point.
+
+    ``terrain``: ``rigid`` (ignores c and phi) or ``bekker`` (Wong-Reece with Mohr-Coulomb
+    strength (c, phi) and the representative pressure-sinkage parameters of
+    ``BekkerSoil.from_c_phi``, overridable by ``pressure_sinkage``). ``settings`` and
+    ``vehicle`` may be dataclasses or JSON-like dicts.
+    """
+    st = settings if isinstance(settings, CosimSettings) else CosimSettings.from_dict(settings)
+    p = vehicle if isinstance(vehicle, HMMWVParams) else HMMWVParams.from_dict(vehicle or {})
+    geom = WheelGeometry(p.tire_radius, p.tire_width)
+    terr = make_terrain(terrain, geom, c_kpa, phi_deg, terrain_params, 4, pressure_sinkage)
+    return simulate(slope_deg, terr, p, st, terrain_kind=terrain, c_kpa=c_kpa, phi_deg=phi_deg)
+
+
+class TractionLimitError(ValueError):
+    """No steady state: a wheel would need more than mu N (open differentials)."""
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """Quasi-static steady state of the vehicle on the rigid plane."""
+
+    speed: float  # m/s
+    engine_rpm: float
+    turbine_rpm: float
+    gear: int
+    wheel_torque: float  # N m per wheel
+    slip: tuple[float, ...]  # per wheel
+    loads: tuple[float, ...]  # N per wheel
+
+
+def rigid_steady_state(
+    slope_deg: float,
+    vehicle: HMMWVParams | None = None,
+    rigid: RigidParams | None = None,
+    gear: int | None = None,
+    throttle: float = 1.0,
+) -> SteadyState:
+    """Steady speed from the force balance of the same powertrain and resistances.
+
+    Unknowns (w_e, w_mean, v) solve
+      T_e(w_e) = T_in(w_e, w_t),  w_t = w_mean / (g b)                      (engine)
+      sum_i F_i = D(v) + m g sin(theta),  F_i = T_w / r_i - f N_i            (vehicle)
+      w_mean = mean_i v / (r_i (1 - s_i)),  s_i = tyre_slip(F_i, N_i)       (wheels)
+    with T_w = T_out / (4 g b), loaded radii r_i = R - N_i / k and the axle loads N_i from
+    the pitch-moment balance about the centre of mass (ground forces, rolling-resistance
+    moments, drag at the chassis COM height). If no solution has r = w_t/w_e < 1 the
+    converter is coupled (r = 1, T_out = T_in, |T_in| <= (w_e/K(1))^2) and (w_e, T_in, v)
+    solve the same balances. ``gear=None`` picks the gear the shift logic settles in
+    (``_settled_gear``).
+    """
+    p = vehicle or HMMWVParams()
+    rp = rigid or RigidParams()
+    pp = p.powertrain
+    if gear is None:
+        gear = _settled_gear(slope_deg, p, rp, throttle)
+    th = math.radians(slope_deg)
+    m, big_r, k = p.total_mass, p.tire_radius, rp.stiffness
+    xs = p.corner_positions()[:, 0]
+    mu_u = p.unsprung_mass
+    x_c = (p.chassis_mass * p.chassis_com[0] + mu_u * xs.sum()) / m
+    g_ratio, bevel = pp.gear_ratios[gear - 1], pp.bevel_ratio
+
+    def loads(fx_sum: float, drag: float) -> tuple[np.ndarray, np.ndarray]:
+        nl = np.full(4, m * G0 * math.cos(th) / 4.0)
+        for _ in range(4):  # fixed point on the loaded radii
+            rl = big_r - nl / k
+            h_w = float(rl.mean())
+            z_c = (p.chassis_mass * (h_w + p.chassis_com[2]) + 4 * mu_u * h_w) / m
+            h_d = h_w + p.chassis_com[2]
+            # moment about y at the COM: sum(-z_c F_i - (x_i - x_c) N_i - f N_i r_i)
+            #   + (h_d - z_c)(-D) = 0 with N_f + N_r = W cos(theta) (two wheels per axle)
+            w_n = m * G0 * math.cos(th)
+            xf, xr = xs[0], xs[2]
+            rf, rr = rl[0], rl[2]
+            rhs = (
+                -z_c * fx_sum
+                - (h_d - z_c) * drag
+                - (xr - x_c) * w_n
+                - rp.rolling_resistance * rr * w_n
+            )
+            n_f = rhs / ((xf - x_c) - (xr - x_c) + rp.rolling_resistance * (rf - rr))
+            n_axle = np.array([n_f, n_f, w_n - n_f, w_n - n_f]) / 2.0
+            nl = n_axle
+        return nl, big_r - nl / k
+
+    def balance(t_w: float, v: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """Force residual (N) and mean wheel speed implied by wheel torque t_w at speed v."""
+        drag = aero_drag(v, p.air_density, p.drag_coefficient, p.frontal_area)
+        fx_sum = drag + m * G0 * math.sin(th)
+        nl, rl = loads(fx_sum, drag)
+        fx = t_w / rl - rp.rolling_resistance * nl
+        fx_c = np.clip(fx, -0.999 * rp.friction * nl, 0.999 * rp.friction * nl)
+        s = np.array(
+            [tyre_slip(f, n, rp.slip_stiffness, rp.friction) for f, n in zip(fx_c, nl, strict=True)]
+        )
+        return float(fx.sum() - fx_sum), float(np.mean(v / (rl * (1.0 - s)))), fx, nl
+
+    def slipping(x: np.ndarray) -> np.ndarray:  # converter below coupling, r < 1
+        w_e, w_mean, v = x
+        t_w, t_in = wheel_torque(w_e, w_mean, gear, pp)
+        force, w_wheels, _, _ = balance(t_w, v)
+        return np.array([(engine_torque(w_e, throttle, pp) - t_in) / 100.0, force / 1000.0,
+                         w_mean - w_wheels])  # fmt: skip
+
+    def coupled(x: np.ndarray) -> np.ndarray:  # converter locked at r = 1, T_out = T_in
+        w_e, t_in, v = x
+        force, w_wheels, _, _ = balance(t_in / (4.0 * g_ratio * bevel), v)
+        return np.array([(engine_torque(w_e, throttle, pp) - t_in) / 100.0, force / 1000.0,
+                         w_e * g_ratio * bevel - w_wheels])  # fmt: skip
+
+    w_e0 = 2400.0 * RPM
+    w0 = 0.9 * w_e0 * g_ratio * bevel
+    sol, _, ier, msg = fsolve(slipping, [w_e0, w0, w0 * big_r], full_output=True)
+    ok = ier == 1 and np.max(np.abs(slipping(sol))) < 1e-6
+    if ok and sol[1] / (g_ratio * bevel) <= sol[0]:
+        w_e, w_mean, v = sol
+        t_w = wheel_torque(w_e, w_mean, gear, pp)[0]
+    else:
+        # Chrono's converter jumps from +(w/K(1))^2 to -(w/K(1))^2 at r = 1: a load inside that
+        # band is carried at r = 1 (the converter chatters about coupling, as in the simulation)
+        sol, _, ier, msg = fsolve(coupled, [w_e0, 50.0, w_e0 * g_ratio * bevel * big_r],
+                                  full_output=True)  # fmt: skip
+        cap = (sol[0] / _interp(1.0, pp.capacity_map)) ** 2
+        if ier != 1 or np.max(np.abs(coupled(sol))) > 1e-6 or abs(sol[1]) > cap:
+            raise RuntimeError(f"steady state not found (gear {gear}, slope {slope_deg}): {msg}")
+        w_e, t_in, v = sol
+        w_mean, t_w = w_e * g_ratio * bevel, t_in / (4.0 * g_ratio * bevel)
+    _, _, fx, nl = balance(t_w, v)
+    if np.any(np.abs(fx) >= 0.999 * rp.friction * nl):
+        raise TractionLimitError(f"traction limit exceeded on slope {slope_deg} deg (gear {gear})")
+    s = tuple(
+        float(tyre_slip(f, n, rp.slip_stiffness, rp.friction)) for f, n in zip(fx, nl, strict=True)
+    )
+    return SteadyState(
+        speed=float(v),
+        engine_rpm=float(w_e / RPM),
+        turbine_rpm=float(w_mean / (g_ratio * bevel) / RPM),
+        gear=gear,
+        wheel_torque=float(t_w),
+        slip=s,
+        loads=tuple(float(x) for x in nl),
+    )
+
+
+def _settled_gear(slope_deg: float, p: HMMWVParams, rp: RigidParams, throttle: float) -> int:
+    """Gear reached when upshifting from 1st: stay in gear g unless the vehicle still accelerates
+    with the turbine at the upshift speed (engine torque balanced at that turbine speed, no slip,
+    resistances f m g cos + m g sin + D)."""
+    pp = p.powertrain
+    th = math.radians(slope_deg)
+    m = p.total_mass
+    w_t = pp.upshift_rpm * RPM
+    for gear in range(1, len(pp.gear_ratios)):
+        g, b = pp.gear_ratios[gear - 1], pp.bevel_ratio
+        w_mean = w_t * g * b
+
+        def balance(w_e: float, w_mean: float = w_mean, gear: int = gear) -> float:
+            return engine_torque(w_e, throttle, pp) - wheel_torque(w_e, w_mean, gear, pp)[1]
+
+        w_e = brentq(balance, w_t * (1 + 1e-9), pp.torque_map[-1][0] * RPM)
+        t_w = wheel_torque(w_e, w_mean, gear, pp)[0]
+        v = w_mean * p.tire_radius
+        resist = m * G0 * (rp.rolling_resistance * math.cos(th) + math.sin(th))
+        resist += aero_drag(v, p.air_density, p.drag_coefficient, p.frontal_area)
+        if 4.0 * t_w / p.tire_radius <= resist:
+            return gear
+    return len(pp.gear_ratios)
+
+
+def rigid_gradeability(
+    vehicle: HMMWVParams | None = None, rigid: RigidParams | None = None, tol: float = 0.01
+) -> float:
+    """Largest slope (deg) with a steady state of ``rigid_steady_state``, by bisection on the
+    traction limit; with open differentials the least-loaded (front) wheels set it."""
+    lo, hi = 0.0, 60.0
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        try:
+            rigid_steady_state(mid, vehicle, rigid)
+            lo = mid
+        except TractionLimitError:
+            hi = mid
+    return lo

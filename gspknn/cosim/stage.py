@@ -1,0 +1,100 @@
+"""Co-simulation stage: one terrain's run record, a design's dataset, a trajectory plot.
+
+The workflow's side of eq. 1, v = J(H, x_soil, theta): it turns the validated ``cosim`` config
+section into the vehicle and protocol settings of :func:`gspknn.cosim.run.simulate_vmax`, keeps a
+simulation that fails as a record with its status and reason (never as a number), and joins
+a design's manifest with the records of its terrains.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pandas as pd
+
+from gspknn.config import ConfigError
+
+MS_TO_KMH = 3.6
+USABLE = ("ok", "immobilised")  # statuses whose speed is a real outcome (0 when immobilised)
+
+
+def cosimulate(
+    c_kpa: float, phi_deg: float, slope_deg: float, params: dict[str, Any], trajectory: bool = False
+) -> tuple[dict[str, Any], pd.DataFrame | None]:
+    """Run one co-simulation; returns the flat run record and, if asked, the trajectory.
+
+    The record carries ``v_kmh`` (the maximum attainable speed in km/h, 0 for an immobilised
+    vehicle, NaN for a run that failed or timed out) beside the simulator's own fields.
+    """
+    from gspknn.cosim.run import CosimSettings, simulate_vmax
+    from gspknn.vehicle.hmmwv import HMMWVParams
+
+    for name, value in (("c", c_kpa), ("phi", phi_deg), ("slope", slope_deg)):
+        if not math.isfinite(value):
+            raise ConfigError(f"--{name}: must be a finite number, got {value}")
+    if c_kpa < 0 or not 0 <= phi_deg < 90 or not 0 <= slope_deg < 90:
+        raise ConfigError(
+            f"terrain out of range: need c >= 0 kPa, 0 <= phi < 90 deg, 0 <= slope < 90 deg; "
+            f"got c={c_kpa}, phi={phi_deg}, slope={slope_deg}"
+        )
+    try:
+        settings = CosimSettings.from_dict({**params.get("settings", {}), "trajectory": trajectory})
+        vehicle = HMMWVParams.from_dict(params.get("vehicle", {}))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"cosim: {exc}") from exc
+    record = simulate_vmax(
+        c_kpa, phi_deg, slope_deg, terrain=params["terrain"], settings=settings, vehicle=vehicle
+    )
+    out = record.to_dict()
+    out["v_kmh"] = out["v_max"] * MS_TO_KMH if out["status"] in USABLE else float("nan")
+    return out, record.trajectory
+
+
+def collect_dataset(manifest: pd.DataFrame, runs: list[pd.DataFrame]) -> pd.DataFrame:
+    """A design's dataset: its manifest rows, in rank order, joined with their run records.
+
+    Every terrain of the manifest must have exactly one record; failed runs stay in the table
+    with their status and reason (``v_kmh`` NaN) for the models to leave out and count.
+    """
+    if not runs:
+        raise ConfigError("collect: no co-simulation records given")
+    rec = pd.concat(runs, ignore_index=True)
+    if rec["terrain_id"].duplicated().any():
+        dup = rec.loc[rec["terrain_id"].duplicated(), "terrain_id"].tolist()
+        raise ConfigError(f"collect: more than one record for terrains {dup}")
+    missing = sorted(set(manifest["terrain_id"]) - set(rec["terrain_id"]))
+    if missing:
+        raise ConfigError(f"collect: no co-simulation record for terrains {missing[:5]} ...")
+    keep = [c for c in rec.columns if c not in manifest.columns or c == "terrain_id"]
+    out = manifest.merge(rec[keep], on="terrain_id", how="left", validate="one_to_one")
+    return out.sort_values("rank").reset_index(drop=True)
+
+
+def plot_trajectory(traj: pd.DataFrame, record: dict[str, Any]) -> Any:
+    """Speed, slip and sinkage against time, with the steady window and v_max marked."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 6.5), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    t = traj["t"]
+    axes[0].plot(t, traj["v"] * MS_TO_KMH, lw=1.2)
+    if record["status"] in USABLE:
+        axes[0].axhline(record["v_kmh"], color="k", ls="--", lw=0.8, label="v_max")
+        axes[0].legend(loc="lower right")
+    if math.isfinite(record.get("time_to_steady", float("nan"))):
+        for ax in axes:
+            ax.axvspan(record["time_to_steady"], float(t.iloc[-1]), color="0.9", zorder=0)
+    axes[0].set_ylabel("speed (km/h)")
+    if "slip" in traj:
+        axes[1].plot(t, traj["slip"], lw=1.0)
+    axes[1].set_ylabel("mean slip")
+    if "sinkage" in traj:
+        axes[2].plot(t, traj["sinkage"] * 100.0, lw=1.0)
+    axes[2].set_ylabel("sinkage (cm)")
+    axes[2].set_xlabel("time (s)")
+    fig.suptitle(
+        f"{record['terrain']}: c={record['c_kpa']:.2f} kPa, phi={record['phi_deg']:.1f} deg, "
+        f"slope={record['slope_deg']:.1f} deg -> {record['status']}"
+    )
+    return fig

@@ -1,0 +1,482 @@
+"""Wheel-terrain interaction behind one interface: wheel pose and twist in, wrench on the wheel out.
+
+A terrain is a stateful object with
+
+- ``contact(wheels) -> WheelWrench``: the force and torque the terrain applies on each wheel,
+  given the wheels' current pose and twist (world = terrain frame: plane z = 0, +x uphill);
+- ``step(dt)``: advance the terrain's own state over the step in which the wheels move with the
+  twist last passed to ``contact`` (slip relaxation here; particles for a DEM patch);
+- ``rest_height(load)``: the wheel-centre height at which a wheel carrying ``load`` rests, used
+  only to place the vehicle at t = 0.
+
+The co-simulation calls ``contact`` then ``step`` once per exchange step (explicit coupling, as in
+Chrono's terrain nodes). A DEM wheel-soil patch fits the same contract: ``contact`` stores the wheel
+kinematics and returns the force summed over the particle contacts, ``step`` advances the
+particles with the wheel moving as a kinematic body and shifts the soil patch.
+
+Implemented here: ``RigidTerrain`` (plane with Coulomb-limited tyre force and rolling resistance)
+and ``BekkerWongTerrain`` (Bekker pressure-sinkage, Janosi-Hanamoto shear, Wong-Reece rigid-wheel
+integration over the contact angle).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from scipy.optimize import brentq
+
+NORMAL = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class WheelGeometry:
+    """Rigid wheel (tyre) radius and width, m."""
+
+    radius: float
+    width: float
+
+
+@dataclass
+class WheelKinematics:
+    """Pose and twist of n wheels in the terrain frame.
+
+    position (n, 3) wheel centre; rotation (n, 3, 3) wheel frame to terrain frame, its column 1
+    the spin axis; velocity (n, 3) centre velocity; angular_velocity (n, 3).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+    @property
+    def axle(self) -> np.ndarray:
+        return self.rotation[:, :, 1]
+
+
+@dataclass
+class WheelWrench:
+    """Terrain action on n wheels: force (n, 3) at the wheel centre and torque (n, 3) about it,
+    both in the terrain frame; diagnostics: normal load (N), sinkage (m), slip (-)."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    normal_load: np.ndarray
+    sinkage: np.ndarray
+    slip: np.ndarray
+
+
+@runtime_checkable
+class Terrain(Protocol):
+    """The co-simulation's terrain contract (see the module docstring)."""
+
+    geometry: WheelGeometry
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench: ...
+
+    def step(self, dt: float) -> None: ...
+
+    def rest_height(self, load: float) -> float: ...
+
+
+@dataclass
+class _Frames:
+    """Contact frame per wheel: e_x forward (axle x normal), e_y lateral, normal n = +z."""
+
+    ex: np.ndarray
+    ey: np.ndarray
+    axle: np.ndarray
+    lever: np.ndarray  # centre-to-ground distance in the wheel plane, m
+    down: np.ndarray  # unit vector in the wheel plane pointing to the ground
+    vx: np.ndarray
+    vy: np.ndarray
+    vn: np.ndarray
+    spin: np.ndarray  # rad/s about the axle
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (np.cross is slow on small arrays)."""
+    return np.stack(
+        [
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+        ],
+        axis=1,
+    )
+
+
+def _frames(w: WheelKinematics) -> _Frames:
+    """Contact frames on the plane z = 0: e_x = a x n / |a x n|, e_y = n x e_x, and the lever
+    h / |n_perp| from the centre (height h) to the ground along n_perp = n - (a.n) a."""
+    a = w.axle
+    ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
+    norm = np.sqrt(ax * ax + ay * ay)
+    ex = np.stack([ay / norm, -ax / norm, np.zeros_like(ax)], axis=1)
+    ey = np.stack([-ex[:, 1], ex[:, 0], np.zeros_like(ax)], axis=1)
+    n_perp = -az[:, None] * a
+    n_perp[:, 2] += 1.0
+    s = np.sqrt(1.0 - az * az)
+    v = w.velocity
+    om = w.angular_velocity
+    return _Frames(
+        ex=ex,
+        ey=ey,
+        axle=a,
+        lever=w.position[:, 2] / s,
+        down=-n_perp / s[:, None],
+        vx=v[:, 0] * ex[:, 0] + v[:, 1] * ex[:, 1],
+        vy=v[:, 0] * ey[:, 0] + v[:, 1] * ey[:, 1],
+        vn=v[:, 2],
+        spin=om[:, 0] * ax + om[:, 1] * ay + om[:, 2] * az,
+    )
+
+
+def kinematic_slip(spin: np.ndarray, radius, vx: np.ndarray, floor: float) -> np.ndarray:
+    """Longitudinal slip s = (w r - v) / max(|w r|, |v|, v_floor): s = 1 - v/(w r) when driving
+    (Wong's definition), |s| <= 1 while w r and v share a sign (up to 2 when a spinning wheel
+    slides back); the floor regularises standstill."""
+    vc = spin * radius
+    return (vc - vx) / np.maximum(np.maximum(np.abs(vc), np.abs(vx)), floor)
+
+
+class _SlipRelaxation:
+    """First-order slip relaxation, sigma ds/dt = (|v| + v_floor) (s_kin - s), after the
+    relaxation-length transient slip of Pacejka (Tire and Vehicle Dynamics): the same steady
+    state as the kinematic slip, without the stiffness of dF/dw ~ 1/v at low speed. Integrated
+    exactly over each step (s_kin held)."""
+
+    def __init__(self, n: int, length: float, floor: float) -> None:
+        self.length, self.floor = length, floor
+        self.s = np.zeros(n)  # longitudinal
+        self.alpha = np.zeros(n)  # lateral slip, v_y / max(|v_x|, floor)
+        self._target = (np.zeros(n), np.zeros(n))
+        self._rate = np.zeros(n)
+
+    def set_target(self, s_kin: np.ndarray, alpha_kin: np.ndarray, vx: np.ndarray) -> None:
+        self._target = (s_kin, alpha_kin)
+        self._rate = (np.abs(vx) + self.floor) / self.length
+
+    def step(self, dt: float) -> None:
+        decay = np.exp(-self._rate * dt)
+        s_kin, a_kin = self._target
+        self.s = s_kin + (self.s - s_kin) * decay
+        self.alpha = a_kin + (self.alpha - a_kin) * decay
+
+
+# --------------------------------------------------------------------------------------------
+# Rigid terrain
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RigidParams:
+    """Rigid plane with a compliant tyre: friction from Chrono's HMMWV_RigidTire.cpp, the tyre
+    data from one release of HMMWV_FialaTire.cpp (the one "converted from TMeasy", with
+    m_rolling_resistance = 0.015 as in hmmwv.md; other releases differ)."""
+
+    friction: float = 0.9  # HMMWV_RigidTire contact material mu
+    rolling_resistance: float = 0.015  # HMMWV_FialaTire m_rolling_resistance
+    stiffness: float = 580e3  # N/m, HMMWV_FialaTire vertical map (29 kN at 50 mm)
+    damping: float = 75.0  # N s/m, HMMWV_FialaTire m_normalDamping
+    slip_stiffness: float = 193929.0  # N per unit slip, HMMWV_FialaTire m_c_slip
+    cornering_stiffness: float = 50000.0  # N/rad, HMMWV_FialaTire m_c_alpha
+    relaxation_length: float = 0.25  # m (assumed; Chrono's Fiala data use 0.12 m or 2 m)
+    speed_floor: float = 0.5  # m/s, slip regularisation at standstill
+    rolling_speed: float = 0.05  # m/s, smoothing of sign(w) in the rolling-resistance moment
+
+
+def tyre_force(slip: np.ndarray, load: np.ndarray, stiffness: float, mu: float) -> np.ndarray:
+    """Saturating tyre force F = mu N tanh(C s / (mu N)): slope C at s = 0, limit mu N."""
+    lim = mu * load
+    return lim * np.tanh(stiffness * slip / np.maximum(lim, 1e-9))
+
+
+def tyre_slip(force: float, load: float, stiffness: float, mu: float) -> float:
+    """Inverse of ``tyre_force`` for |F| < mu N."""
+    lim = mu * load
+    return lim / stiffness * float(np.arctanh(force / lim))
+
+
+class RigidTerrain:
+    """Rigid plane z = 0 with a compliant tyre.
+
+    Normal force N = (k d - c dd/dt)_+ for penetration d = r |n_perp| - h > 0; longitudinal and
+    lateral forces from ``tyre_force`` with relaxed slip, limited by the friction ellipse mu N,
+    acting at the ground point below the centre; rolling resistance as a moment
+    M = -f N r_l tanh(w r_l / v_r) about the axle (r_l = loaded radius), equivalent in steady
+    state to a resisting force f N at the ground.
+    """
+
+    def __init__(
+        self, geometry: WheelGeometry, params: RigidParams | None = None, n_wheels: int = 4
+    ) -> None:
+        self.geometry = geometry
+        self.params = params or RigidParams()
+        self.relax = _SlipRelaxation(
+            n_wheels, self.params.relaxation_length, self.params.speed_floor
+        )
+
+    def rest_height(self, load: float) -> float:
+        return self.geometry.radius - load / self.params.stiffness
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench:
+        p, r = self.params, self.geometry.radius
+        f = _frames(wheels)
+        depth = r - f.lever
+        touching = depth > 0.0
+        load = np.where(touching, np.maximum(p.stiffness * depth - p.damping * f.vn, 0.0), 0.0)
+        lever = np.minimum(f.lever, r)
+        s_kin = kinematic_slip(f.spin, lever, f.vx, p.speed_floor)
+        a_kin = f.vy / np.maximum(np.abs(f.vx), p.speed_floor)
+        self.relax.set_target(s_kin, a_kin, f.vx)
+        fx = tyre_force(self.relax.s, load, p.slip_stiffness, p.friction)
+        fy = -tyre_force(self.relax.alpha, load, p.cornering_stiffness, p.friction)
+        mag = np.hypot(fx, fy)
+        scale = np.minimum(1.0, p.friction * load / np.maximum(mag, 1e-12))
+        fx, fy = fx * scale, fy * scale
+        force = fx[:, None] * f.ex + fy[:, None] * f.ey + load[:, None] * NORMAL
+        m_rr = -p.rolling_resistance * load * lever * np.tanh(f.spin * lever / p.rolling_speed)
+        torque = _cross(lever[:, None] * f.down, force) + m_rr[:, None] * f.axle
+        return WheelWrench(force, torque, load, np.zeros_like(load), self.relax.s.copy())
+
+    def step(self, dt: float) -> None:
+        self.relax.step(dt)
+
+
+# --------------------------------------------------------------------------------------------
+# Bekker-Wong terrain
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BekkerSoil:
+    """Bekker-Wong soil: p = (kc/b + kphi) z^n; tau_max = c + sigma tan(phi); shear modulus K.
+
+    SI units: kc in N/m^(n+1), kphi in N/m^(n+2), c in Pa, K in m. Defaults: Wong's dry sand
+    (Theory of Ground Vehicles, Table 2.3): n = 1.1, kc = 0.99 kN/m^(n+1),
+    kphi = 1528.43 kN/m^(n+2), c = 1.04 kPa, phi = 28 deg, K = 1-2.5 cm (midpoint 1.75 cm).
+    """
+
+    n: float = 1.1
+    kc: float = 0.99e3
+    kphi: float = 1528.43e3
+    cohesion: float = 1.04e3
+    phi_deg: float = 28.0
+    shear_modulus: float = 0.0175
+
+    @classmethod
+    def from_c_phi(cls, c_kpa: float, phi_deg: float, **pressure_sinkage: float) -> BekkerSoil:
+        """Soil for a terrain given only (c, phi).
+
+        (n, kc, kphi) and K are not functions of (c, phi): they are held at the representative
+        values ``REPRESENTATIVE_PRESSURE_SINKAGE`` (Wong's clayey soil, Table 2.3: n = 0.5,
+        kc = 13.19 kN/m^(n+1), kphi = 692.15 kN/m^(n+2), K = 6 mm), the Table 2.3 row whose
+        cohesion (4.14 kPa) is nearest the paper's soils (6.8-11.2 kPa, Table I); any of them
+        can be overridden through ``pressure_sinkage``. Sinkage and compaction resistance are
+        then the same on every sampled terrain and (c, phi) act through the Mohr-Coulomb shear
+        strength tau_max = c + sigma tan(phi), i.e. through traction.
+        """
+        base = {**REPRESENTATIVE_PRESSURE_SINKAGE, **pressure_sinkage}
+        return cls(cohesion=c_kpa * 1e3, phi_deg=phi_deg, **base)
+
+    def k(self, width: float) -> float:
+        return self.kc / width + self.kphi
+
+
+#: Wong, Theory of Ground Vehicles, Table 2.3, clayey soil (38 % moisture); K from its 6 mm.
+REPRESENTATIVE_PRESSURE_SINKAGE: dict[str, float] = {
+    "n": 0.5,
+    "kc": 13.19e3,
+    "kphi": 692.15e3,
+    "shear_modulus": 0.006,
+}
+
+
+@dataclass(frozen=True)
+class WongReeceParams:
+    """Rigid-wheel model settings.
+
+    theta_m = (c1 + c2 s) theta_1 is the angle of maximum normal stress; c1 = 0.4, c2 = 0.15
+    are the values commonly used with Wong & Reece (1967) (assumed). rebound: rear contact
+    angle / entry angle (0: no rebound). nodes: Gauss-Legendre points per region.
+    """
+
+    c1: float = 0.4
+    c2: float = 0.15
+    rebound: float = 0.0
+    nodes: int = 12
+    damping: float = 3.0e3  # N s/m on the sinkage rate, soil damping for the wheel hop (assumed)
+    relaxation_length: float = 0.25  # m, about the contact length at the static sinkage
+    speed_floor: float = 0.5  # m/s
+
+
+def wong_reece(
+    sinkage: np.ndarray,
+    slip: np.ndarray,
+    radius: float,
+    width: float,
+    soil: BekkerSoil,
+    c1: float = 0.4,
+    c2: float = 0.15,
+    rebound: float = 0.0,
+    nodes: int = 12,
+) -> dict[str, np.ndarray]:
+    """Wong-Reece rigid wheel: loads from the stresses integrated over the contact angle.
+
+    theta_1 = acos(1 - z/r) (entry), theta_2 = -rebound theta_1 (exit),
+    theta_m = (c1 + c2 s) theta_1 (maximum normal stress)
+    sigma(theta) = k r^n (cos theta - cos theta_1)^n                   front, theta_m..theta_1
+    sigma(theta) = k r^n (cos(theta_1 - (theta - theta_2)/(theta_m - theta_2) (theta_1 - theta_m))
+                          - cos theta_1)^n                            rear, theta_2..theta_m
+    j(theta) = r [(theta_1 - theta) - (1 - s)(sin theta_1 - sin theta)]  (shear displacement)
+    tau = (c + sigma tan phi)(1 - exp(-|j|/K)) sign(j)                (Janosi-Hanamoto)
+    W  = r b int(sigma cos + tau sin),  DP = r b int(tau cos - sigma sin),  T = r^2 b int(tau),
+    Rc = r b int(sigma sin) (compaction resistance), k = kc/b + kphi.
+    Returns W (N), DP (N, on the wheel, forward), T (N m, resisting the spin), Rc, theta_1.
+    """
+    z = np.clip(np.atleast_1d(np.asarray(sinkage, float)), 0.0, radius)
+    s = np.atleast_1d(np.asarray(slip, float)) * np.ones_like(z)
+    x, w = _gauss(nodes)
+    t1 = np.arccos(1.0 - z / radius)[:, None]
+    t2 = -rebound * t1
+    tm = np.clip(c1 + c2 * s, 0.0, 1.0)[:, None] * t1
+    # front region [tm, t1] and rear region [t2, tm]
+    hf, hr = 0.5 * (t1 - tm), 0.5 * (tm - t2)
+    th = np.concatenate([tm + hf * x, t2 + hr * x], axis=1)
+    wt = np.concatenate([hf * w, hr * w], axis=1)
+    span = np.maximum(tm - t2, 1e-12)
+    c, sn = np.cos(th), np.sin(th)
+    ct1, st1 = np.cos(t1), np.sin(t1)
+    rear_eq = t1 - (th[:, nodes:] - t2) * ((t1 - tm) / span)  # equivalent front angle
+    cos_eq = np.concatenate([c[:, :nodes], np.cos(rear_eq)], axis=1)
+    kr = soil.k(width) * radius**soil.n
+    sigma = kr * np.maximum(cos_eq - ct1, 0.0) ** soil.n
+    j = radius * ((t1 - th) - (1.0 - s[:, None]) * (st1 - sn))
+    tau_max = soil.cohesion + sigma * math.tan(math.radians(soil.phi_deg))
+    tau = tau_max * (1.0 - np.exp(-np.abs(j) / soil.shear_modulus)) * np.sign(j)
+    rb = radius * width
+    sw, tw = sigma * wt, tau * wt
+    return {
+        "W": rb * np.sum(sw * c + tw * sn, axis=1),
+        "DP": rb * np.sum(tw * c - sw * sn, axis=1),
+        "T": radius * rb * np.sum(tw, axis=1),
+        "Rc": rb * np.sum(sw * sn, axis=1),
+        "theta1": t1[:, 0],
+    }
+
+
+@lru_cache(maxsize=8)
+def _gauss(nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes shifted to [0, 2] and weights (integrate over h * [0, 2])."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    return x + 1.0, w
+
+
+def bekker_normal(
+    sinkage: float, radius: float, width: float, soil: BekkerSoil, nodes: int = 24
+) -> tuple[float, float]:
+    """Bekker's towed rigid wheel: normal stress k z^n on the front arc only, no shear.
+
+    The Wong-Reece integrals with theta_m = 0 (c1 = c2 = 0) and tau = 0; returns the vertical
+    load W and the compaction resistance Rc = b k z^(n+1)/(n+1).
+    """
+    bare = BekkerSoil(soil.n, soil.kc, soil.kphi, 0.0, 0.0, soil.shear_modulus)
+    r = wong_reece(np.array([sinkage]), np.array([0.0]), radius, width, bare, 0.0, 0.0, 0.0, nodes)
+    return float(r["W"][0]), float(r["Rc"][0])
+
+
+def static_sinkage(load: float, radius: float, width: float, soil: BekkerSoil) -> float:
+    """Sinkage z at which Bekker's towed wheel carries ``load``: W(z) = load (root of a
+    monotone function)."""
+    return brentq(lambda z: bekker_normal(z, radius, width, soil)[0] - load, 1e-9, radius)
+
+
+class BekkerWongTerrain:
+    """Deformable plane z = 0 under a rigid wheel, loads from ``wong_reece``.
+
+    The sinkage is the penetration of the rigid wheel below the undisturbed surface (each wheel
+    meets virgin soil; no multi-pass or bulldozing effects). The terrain applies
+    F = DP e_x + (W + c_z dz/dt)_+ n + F_y e_y at the wheel centre (c_z: soil damping) and the
+    shear moment -T about the axle; normal stresses pass through the axle and add no moment.
+    The lateral force only stabilises straight running:
+    F_y = -(c A + W tan phi) tanh(l alpha / K), with l = r sin theta_1 and A = b l.
+    """
+
+    def __init__(
+        self,
+        geometry: WheelGeometry,
+        soil: BekkerSoil | None = None,
+        params: WongReeceParams | None = None,
+        n_wheels: int = 4,
+    ) -> None:
+        self.geometry = geometry
+        self.soil = soil or BekkerSoil()
+        self.params = params or WongReeceParams()
+        self.relax = _SlipRelaxation(
+            n_wheels, self.params.relaxation_length, self.params.speed_floor
+        )
+        self._tan_phi = float(np.tan(np.radians(self.soil.phi_deg)))
+
+    def loads(self, sinkage: np.ndarray, slip: np.ndarray) -> dict[str, np.ndarray]:
+        p, g = self.params, self.geometry
+        return wong_reece(
+            sinkage, slip, g.radius, g.width, self.soil, p.c1, p.c2, p.rebound, p.nodes
+        )
+
+    def rest_height(self, load: float) -> float:
+        """Centre height where W(z, s = 0) = load for this terrain's stress distribution."""
+        r = self.geometry.radius
+        z = brentq(lambda z: self.loads(np.array([z]), np.array([0.0]))["W"][0] - load, 1e-9, r)
+        return r - z
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench:
+        p, r, b = self.params, self.geometry.radius, self.geometry.width
+        f = _frames(wheels)
+        z = np.maximum(r - f.lever, 0.0)
+        s_kin = kinematic_slip(f.spin, r, f.vx, p.speed_floor)
+        a_kin = f.vy / np.maximum(np.abs(f.vx), p.speed_floor)
+        self.relax.set_target(s_kin, a_kin, f.vx)
+        out = self.loads(z, self.relax.s)
+        touching = z > 0.0
+        load = np.where(touching, np.maximum(out["W"] - p.damping * f.vn, 0.0), 0.0)
+        dp = np.where(touching, out["DP"], 0.0)
+        shear_t = np.where(touching, out["T"], 0.0)
+        length = r * np.sin(out["theta1"])
+        fy_max = self.soil.cohesion * b * length + load * self._tan_phi
+        fy = -fy_max * np.tanh(length * self.relax.alpha / self.soil.shear_modulus)
+        force = dp[:, None] * f.ex + fy[:, None] * f.ey + load[:, None] * NORMAL
+        torque = -shear_t[:, None] * f.axle
+        return WheelWrench(force, torque, load, z, self.relax.s.copy())
+
+    def step(self, dt: float) -> None:
+        self.relax.step(dt)
+
+
+def make_terrain(
+    kind: str,
+    geometry: WheelGeometry,
+    c_kpa: float = 0.0,
+    phi_deg: float = 0.0,
+    params: RigidParams | WongReeceParams | None = None,
+    n_wheels: int = 4,
+    pressure_sinkage: dict[str, float] | None = None,
+) -> Terrain:
+    """Terrain factory: ``rigid`` ignores (c, phi); ``bekker`` uses ``BekkerSoil.from_c_phi``
+    (``pressure_sinkage`` overrides n, kc, kphi, shear_modulus)."""
+    if kind == "rigid":
+        return RigidTerrain(geometry, params, n_wheels)  # type: ignore[arg-type]
+    if kind == "bekker":
+        return BekkerWongTerrain(
+            geometry,
+            BekkerSoil.from_c_phi(c_kpa, phi_deg, **(pressure_sinkage or {})),
+            params,
+            n_wheels,  # type: ignore[arg-type]
+        )
+    raise ValueError(
+        f"unknown terrain {kind!r}; expected 'rigid' or 'bekker' ('dem' plugs in later)"
+    )

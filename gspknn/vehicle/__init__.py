@@ -1,0 +1,51 @@
+"""HMMWV vehicle engine: Pinocchio multibody model and powertrain (no workflow knowledge)."""
+
+from gspknn.vehicle.hmmwv import (
+    CORNERS,
+    G0,
+    HMMWVParams,
+    VehicleModel,
+    build_model,
+    initial_configuration,
+    step_dynamics,
+    suspension_forces,
+    wheel_states,
+    zero_forces,
+)
+from gspknn.vehicle.powertrain import (
+    RPM,
+    Powertrain,
+    PowertrainParams,
+    ThrottleController,
+    aero_drag,
+    converter_torques,
+    engine_torque,
+    next_gear,
+    reflected_inertia,
+    stall_engine_speed,
+    wheel_torque,
+)
+
+__all__ = [
+    "CORNERS",
+    "G0",
+    "RPM",
+    "HMMWVParams",
+    "Powertrain",
+    "PowertrainParams",
+    "ThrottleController",
+    "VehicleModel",
+    "aero_drag",
+    "build_model",
+    "converter_torques",
+    "engine_torque",
+    "initial_configuration",
+    "next_gear",
+    "reflected_inertia",
+    "stall_engine_speed",
+    "step_dynamics",
+    "suspension_forces",
+    "wheel_states",
+    "wheel_torque",
+    "zero_forces",
+]

@@ -1,0 +1,222 @@
+"""HMMWV powertrain: engine map, torque converter, automatic gearbox, 4WD driveline, drag, throttle.
+
+The model follows Project Chrono's "Shafts" HMMWV powertrain (projectchrono/chrono,
+src/chrono_models/vehicle/hmmwv/powertrain/HMMWV_EngineShafts.cpp,
+HMMWV_AutomaticTransmissionShafts.cpp and driveline/HMMWV_Driveline4WD.cpp), reduced to
+lumped equations:
+
+- engine:     J_e dw_e/dt = throttle * T_map(w_e) + T_loss(w_e) - T_in
+- converter:  T_in = (w_e / K(r))^2,  T_out = TR(r) T_in,  r = w_t / w_e   (ChShaftsTorqueConverter)
+- gearbox:    w_t = w_ds / g_k,  T_ds = T_out / g_k        (g_k = output/input speed ratio)
+- driveline:  w_ds = mean(w_wheel) / b,  T_wheel = T_ds / (4 b)   (open differentials, bevel b)
+
+Gear shifts use Chrono's fixed-latency state machine on the turbine ("in-gear shaft") speed.
+The driveline shaft inertias are reflected to the wheels (``reflected_inertia``), exact when the
+four wheels turn at one speed; Chrono's 100 N m differential locking limit is neglected.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_right
+from dataclasses import dataclass, field, fields, replace
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq
+
+RPM = np.pi / 30.0  # rad/s per rpm
+
+
+@dataclass(frozen=True)
+class PowertrainParams:
+    """Chrono HMMWV shafts-powertrain data (maps as (x, y) point tuples)."""
+
+    # HMMWV_EngineShafts.cpp: full-throttle torque map, (rpm, N m); 153 kW peak near 2000 rpm.
+    torque_map: tuple[tuple[float, float], ...] = (
+        (-100, 300), (800, 382), (900, 490), (1000, 579), (1100, 650), (1200, 706),
+        (1300, 746), (1400, 774), (1500, 789), (1600, 793), (1700, 788), (1800, 774),
+        (1900, 754), (2000, 728), (2100, 697), (2200, 664), (2300, 628), (2400, 593),
+        (2500, 558), (2700, -400),
+    )  # fmt: skip
+    # HMMWV_EngineShafts.cpp: engine losses map, (rpm, N m), applied at any throttle.
+    loss_map: tuple[tuple[float, float], ...] = (
+        (-50, 30), (0, 0), (50, -30), (1000, -50), (2000, -70), (3000, -90),
+    )  # fmt: skip
+    # HMMWV_EngineShafts (motorshaft 1.1) + HMMWV_AutomaticTransmissionShafts (motorshaft 0.5).
+    engine_inertia: float = 1.6  # kg m^2
+    idle_rpm: float = 800.0  # initial engine speed, rpm (first point of the torque map)
+    # HMMWV_AutomaticTransmissionShafts.cpp
+    gear_ratios: tuple[float, ...] = (0.2, 0.4, 0.8)  # output/input speed, 1st..3rd
+    upshift_rpm: float = 2500.0  # turbine (in-gear shaft) speed
+    downshift_rpm: float = 1200.0
+    shift_latency: float = 1.0  # s, SetGearShiftLatency(1.0)
+    capacity_map: tuple[tuple[float, float], ...] = (
+        (0.0, 15), (0.25, 15), (0.50, 15), (0.75, 16), (0.90, 18), (1.00, 35),
+    )  # fmt: skip  # K(r), rad/s / sqrt(N m)
+    torque_ratio_map: tuple[tuple[float, float], ...] = (
+        (0.0, 2.00), (0.25, 1.80), (0.50, 1.50), (0.75, 1.15), (1.00, 1.00),
+    )  # fmt: skip
+    ingear_inertia: float = 0.3  # kg m^2, turbine side of the converter
+    # HMMWV_Driveline4WD.cpp: front/rear conical gear ratio (wheel/shaft speed)
+    bevel_ratio: float = 0.2
+    # transmission driveshaft 0.5 + driveline driveshaft 0.5 + front 0.5 + rear shaft 0.5, kg m^2
+    shaft_inertias: tuple[float, ...] = (0.5, 0.5)  # at driveshaft speed
+    axle_shaft_inertias: tuple[float, ...] = (0.5, 0.5)  # front, rear shafts (at w_axle / b)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PowertrainParams:
+        """Build from a JSON-like dict; unknown keys raise ``TypeError``."""
+        names = {f.name for f in fields(cls)}
+        bad = set(d) - names
+        if bad:
+            raise TypeError(f"unknown powertrain parameters: {sorted(bad)}")
+        conv = {k: _tuplify(v) for k, v in d.items()}
+        return replace(cls(), **conv)
+
+
+def _tuplify(v: Any) -> Any:
+    if isinstance(v, list | tuple):
+        return tuple(_tuplify(x) for x in v)
+    return v
+
+
+@lru_cache(maxsize=64)
+def _columns(table: tuple[tuple[float, float], ...]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return tuple(float(a) for a, _ in table), tuple(float(b) for _, b in table)
+
+
+def _interp(x: float, table: tuple[tuple[float, float], ...]) -> float:
+    """Piecewise-linear map with constant extrapolation (Chrono ChFunctionInterp)."""
+    xs, ys = _columns(table)
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    i = bisect_right(xs, x)
+    w = (x - xs[i - 1]) / (xs[i] - xs[i - 1])
+    return ys[i - 1] + w * (ys[i] - ys[i - 1])
+
+
+def engine_torque(omega: float, throttle: float, p: PowertrainParams) -> float:
+    """Net engine torque T = throttle * T_map(w) + T_loss(w) (ChShaftsThermalEngine), N m."""
+    return throttle * _interp(omega / RPM, p.torque_map) + _interp(omega / RPM, p.loss_map)
+
+
+def converter_torques(
+    omega_in: float, omega_out: float, p: PowertrainParams
+) -> tuple[float, float]:
+    """Torque-converter (impeller load, turbine drive) torques, N m.
+
+    ChShaftsTorqueConverter::Update: r = w_out/w_in; T_in = (w_in/K(r))^2, T_out = TR(r) T_in.
+    Reverse flow (r > 1) reflects r about 1, reverses T_in and sets TR = 1; an impeller turning
+    backwards transmits nothing.
+    """
+    if omega_in <= 0.0:
+        return 0.0, 0.0
+    r = omega_out / omega_in if abs(omega_out) > 1e-8 else 0.0
+    reverse = r > 1.0
+    if reverse:
+        r = 2.0 - r
+    r = max(r, 0.0)
+    t_in = (omega_in / _interp(r, p.capacity_map)) ** 2
+    if reverse:
+        return -t_in, -t_in
+    return t_in, _interp(r, p.torque_ratio_map) * t_in
+
+
+def next_gear(gear: int, omega_turbine: float, p: PowertrainParams) -> int:
+    """Chrono's automatic shift rule on the turbine speed (gear is 1-based)."""
+    if omega_turbine > p.upshift_rpm * RPM and gear < len(p.gear_ratios):
+        return gear + 1
+    if omega_turbine < p.downshift_rpm * RPM and gear > 1:
+        return gear - 1
+    return gear
+
+
+def reflected_inertia(gear: int, p: PowertrainParams) -> float:
+    """Driveline inertia seen by each of the four wheels in ``gear``, kg m^2.
+
+    J = [J_ingear / (g b)^2 + sum(J_driveshaft) / b^2 + sum(J_axle_shaft) / b^2] / 4,
+    from the kinetic energy when all wheels turn at one speed.
+    """
+    g, b = p.gear_ratios[gear - 1], p.bevel_ratio
+    total = p.ingear_inertia / (g * b) ** 2 + sum(p.shaft_inertias) / b**2
+    total += sum(p.axle_shaft_inertias) / b**2
+    return total / 4.0
+
+
+def wheel_torque(omega_e: float, omega_wheel_mean: float, gear: int, p: PowertrainParams) -> float:
+    """Drive torque on each wheel, T_w = T_out / (4 g b), and the impeller load T_in (N m)."""
+    g, b = p.gear_ratios[gear - 1], p.bevel_ratio
+    omega_t = omega_wheel_mean / (b * g)
+    t_in, t_out = converter_torques(omega_e, omega_t, p)
+    return t_out / (4.0 * g * b), t_in
+
+
+@dataclass
+class Powertrain:
+    """Stateful engine + gearbox; ``step`` returns the four wheel torques."""
+
+    p: PowertrainParams = field(default_factory=PowertrainParams)
+    omega_e: float = 0.0
+    gear: int = 1
+    t_last_shift: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.omega_e == 0.0:
+            self.omega_e = self.p.idle_rpm * RPM
+
+    @property
+    def engine_rpm(self) -> float:
+        return self.omega_e / RPM
+
+    def turbine_speed(self, wheel_speeds: np.ndarray) -> float:
+        g, b = self.p.gear_ratios[self.gear - 1], self.p.bevel_ratio
+        return float(np.mean(wheel_speeds)) / (g * b)
+
+    def step(self, t: float, dt: float, throttle: float, wheel_speeds: np.ndarray) -> np.ndarray:
+        """Wheel torques at time t, then advance the engine speed (explicit Euler).
+
+        The shift state machine runs first (Chrono ChAutomaticTransmissionShafts::Synchronize).
+        """
+        w_mean = float(wheel_speeds.sum()) / len(wheel_speeds)
+        if t - self.t_last_shift >= self.p.shift_latency:
+            g = self.p.gear_ratios[self.gear - 1]
+            new = next_gear(self.gear, w_mean / (g * self.p.bevel_ratio), self.p)
+            if new != self.gear:
+                self.gear, self.t_last_shift = new, t
+        t_w, t_in = wheel_torque(self.omega_e, w_mean, self.gear, self.p)
+        t_e = engine_torque(self.omega_e, throttle, self.p)
+        self.omega_e += dt * (t_e - t_in) / self.p.engine_inertia
+        return np.full(len(wheel_speeds), t_w)
+
+
+def aero_drag(v: float, rho: float, cd: float, area: float) -> float:
+    """Aerodynamic drag D = 0.5 rho Cd A v |v| (N), opposing v."""
+    return 0.5 * rho * cd * area * v * abs(v)
+
+
+@dataclass(frozen=True)
+class ThrottleController:
+    """Driver model: throttle ramped from 0 to 1 over ``ramp_time`` (full throttle for v_max);
+    with ``target_speed`` set, a proportional speed controller caps it."""
+
+    ramp_time: float = 0.5
+    target_speed: float | None = None
+    gain: float = 0.5  # 1/(m/s)
+
+    def __call__(self, t: float, v: float) -> float:
+        ramp = min(1.0, t / self.ramp_time) if self.ramp_time > 0 else 1.0
+        if self.target_speed is None:
+            return ramp
+        return float(np.clip(self.gain * (self.target_speed - v), 0.0, ramp))
+
+
+def stall_engine_speed(p: PowertrainParams, throttle: float = 1.0) -> float:
+    """Engine speed at converter stall (turbine at rest): T_e(w) = (w/K(0))^2, rad/s."""
+    return brentq(
+        lambda w: engine_torque(w, throttle, p) - converter_torques(w, 0.0, p)[0],
+        1.0,
+        p.torque_map[-1][0] * RPM,
+    )

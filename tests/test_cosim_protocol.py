@@ -1,0 +1,94 @@
+"""Protocol bookkeeping: settings as JSON, records, trajectory, timeout, failure, the interface."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gspknn.cosim import (
+    CosimSettings,
+    RigidTerrain,
+    Terrain,
+    WheelGeometry,
+    WheelKinematics,
+    WheelWrench,
+    simulate,
+    simulate_vmax,
+)
+from gspknn.vehicle import HMMWVParams
+
+
+def test_settings_round_trip_through_json():
+    st = CosimSettings(dt=1e-3, t_max=30.0, steady_threshold=0.01, steady_window=3.0)
+    text = json.dumps(st.to_dict())
+    assert CosimSettings.from_json(text) == st
+    assert CosimSettings.from_dict(None) == CosimSettings()
+    with pytest.raises(TypeError):
+        CosimSettings.from_dict({"time_cap": 10})
+
+
+def test_timeout_records_nan_not_a_number_made_up():
+    rec = simulate_vmax(0.0, 0.0, 0.0, "rigid", {"t_max": 5.0, "trajectory": True})
+    assert rec.status == "timeout"
+    assert math.isnan(rec.v_max) and math.isnan(rec.time_to_steady)
+    assert 5.0 < rec.v_final < 19.0  # still accelerating
+    dt = CosimSettings().dt
+    assert rec.steps == round(5.0 / dt) and rec.sim_time == pytest.approx(5.0, abs=dt)
+    tr = rec.trajectory
+    cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y"]
+    assert list(tr.columns) == cols
+    assert tr["t"].iloc[-1] == pytest.approx(5.0, abs=0.05)
+    assert tr["v"].iloc[-1] == pytest.approx(rec.v_final, rel=0.2)
+    assert tr["gear"].is_monotonic_increasing  # 1 -> 2 -> 3 while accelerating on the flat
+    assert tr["x"].iloc[-1] > 20.0 and tr["y"].abs().max() < 1e-6  # straight line, no drift
+    d = rec.to_dict()
+    assert "trajectory" not in d and d["status"] == "timeout"
+    json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()})
+
+
+def test_unstable_integration_is_a_failed_run():
+    rec = simulate_vmax(0.0, 0.0, 0.0, "rigid", {"dt": 0.02, "t_max": 5.0})
+    assert rec.status == "failed"
+    assert math.isnan(rec.v_max)
+    assert rec.reason
+
+
+def test_unknown_terrain_is_rejected():
+    with pytest.raises(ValueError, match="unknown terrain"):
+        simulate_vmax(5.0, 30.0, 0.0, "sand")
+
+
+class _Recording:
+    """A terrain wrapper checking the co-simulation honours the interface contract."""
+
+    def __init__(self, inner: Terrain) -> None:
+        self.inner, self.geometry = inner, inner.geometry
+        self.calls: list[str] = []
+
+    def rest_height(self, load: float) -> float:
+        self.calls.append("rest")
+        return self.inner.rest_height(load)
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench:
+        assert wheels.position.shape == (4, 3) and wheels.rotation.shape == (4, 3, 3)
+        assert np.allclose(np.einsum("nij,nkj->nik", wheels.rotation, wheels.rotation), np.eye(3))
+        self.calls.append("contact")
+        return self.inner.contact(wheels)
+
+    def step(self, dt: float) -> None:
+        self.calls.append("step")
+        self.inner.step(dt)
+
+
+def test_any_terrain_object_plugs_in():
+    p = HMMWVParams()
+    terr = _Recording(RigidTerrain(WheelGeometry(p.tire_radius, p.tire_width)))
+    assert isinstance(terr, Terrain)
+    rec = simulate(4.0, terr, p, CosimSettings(t_max=1.0), terrain_kind="recording")
+    assert terr.calls[:4] == ["rest"] * 4
+    body = terr.calls[4:]
+    assert body == ["contact", "step"] * rec.steps  # one exchange per step, contact first
+    assert rec.terrain == "recording" and rec.status == "timeout"

@@ -1,0 +1,66 @@
+"""v_max protocol on the rigid plane against the analytic steady state of the same vehicle."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gspknn.cosim import rigid_gradeability, rigid_steady_state, simulate_vmax
+from gspknn.cosim.run import TractionLimitError
+from gspknn.vehicle import RPM, HMMWVParams
+
+SLOPES = (0.0, 5.0, 10.0, 20.0, 31.0)  # 31 deg = the published 60 % gradeability
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {s: simulate_vmax(0.0, 0.0, s, "rigid") for s in SLOPES}
+
+
+def test_flat_top_speed_matches_force_balance(runs):
+    rec = runs[0.0]
+    ss = rigid_steady_state(0.0)
+    assert rec.status == "ok", rec.reason
+    assert rec.gear == ss.gear == 3
+    assert rec.v_max == pytest.approx(ss.speed, rel=0.02)
+    assert rec.mean_slip == pytest.approx(sum(ss.slip) / 4, rel=0.5, abs=2e-4)
+    assert 0 < rec.time_to_steady < rec.sim_time <= 60.0
+
+
+def test_flat_top_speed_against_published():
+    """The Chrono powertrain caps the top speed below the published 105-112 km/h: the engine
+    torque fades to zero before 2700 rpm and 3rd gear x bevel is 0.16, so even with no
+    converter slip and no resistance v < 2700 rpm x 0.16 x r = 76 km/h."""
+    p = HMMWVParams()
+    bound = 2700 * RPM * 0.8 * 0.2 * p.tire_radius
+    ss = rigid_steady_state(0.0, p)
+    assert ss.speed < bound  # 76 km/h, so the published 105-112 km/h is out of reach
+    assert ss.engine_rpm == pytest.approx(2586, abs=10)  # in the fade, just under 2700 rpm
+    # a drag-free, lossless check of the balance: less drag -> faster, bounded by the fade
+    fast = rigid_steady_state(0.0, HMMWVParams.from_dict({"drag_coefficient": 0.3}))
+    assert ss.speed < fast.speed < bound
+
+
+def test_speed_falls_monotonically_with_slope(runs):
+    v = [runs[s].v_max for s in SLOPES]
+    assert all(runs[s].status == "ok" for s in SLOPES), [runs[s].reason for s in SLOPES]
+    assert all(a > b for a, b in zip(v, v[1:], strict=False)), v
+    for s in SLOPES:  # and each steady speed is the analytic one of its settled gear
+        ss = rigid_steady_state(s)
+        assert runs[s].gear == ss.gear
+        assert runs[s].v_max == pytest.approx(ss.speed, rel=0.02)
+
+
+def test_gradeability_against_published_60_percent(runs):
+    """The vehicle climbs the published 60 % (31 deg) grade; its limit is the friction of the
+    lightly loaded front wheels (open differentials): about 34.5 deg (69 %)."""
+    limit = rigid_gradeability()
+    assert 31.0 < limit < math.degrees(math.atan(0.9))
+    assert runs[31.0].v_max > 0
+    above = simulate_vmax(0.0, 0.0, limit + 2.0, "rigid")
+    assert above.status == "immobilised"
+    assert above.v_max == 0.0
+    assert "speed -> 0" in above.reason or "slip -> 1" in above.reason
+    with pytest.raises(TractionLimitError):
+        rigid_steady_state(limit + 2.0)

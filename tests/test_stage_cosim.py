@@ -1,0 +1,129 @@
+"""The co-simulation stage's wiring: CLI records, id checks, failures kept, datasets joined."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gspknn.cli import EXIT_BAD_INPUT, main
+from gspknn.config import ConfigError, validate_section
+from gspknn.cosim.stage import collect_dataset, cosimulate
+from gspknn.sampling import terrain_id
+
+FAST = {"terrain": "rigid", "settings": {"t_max": 20.0}}
+
+
+def test_cli_writes_record_trajectory_and_plot(tmp_path, capsys) -> None:
+    params = validate_section("cosim", json.loads(json.dumps(FAST)))
+    tid = terrain_id(7.6, 32.8, 5.0, params)
+    args = [
+        "cosim",
+        "--c",
+        "7.6",
+        "--phi",
+        "32.8",
+        "--slope",
+        "5",
+        "--params",
+        json.dumps(FAST),
+        "--terrain-id",
+        tid,
+        "--out",
+        str(tmp_path / "r.parquet"),
+        "--trajectory",
+        str(tmp_path / "t.parquet"),
+        "--plot",
+        str(tmp_path / "t.png"),
+    ]
+    assert main(args) == 0
+    rec = pd.read_parquet(tmp_path / "r.parquet")
+    assert rec["terrain_id"].tolist() == [tid]
+    row = rec.iloc[0]
+    assert row["status"] in ("ok", "timeout")
+    if row["status"] == "ok":
+        assert row["v_kmh"] == pytest.approx(3.6 * row["v_max"])
+    traj = pd.read_parquet(tmp_path / "t.parquet")
+    assert {"t", "v"} <= set(traj.columns) and traj["t"].is_monotonic_increasing
+    assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"
+    assert tid in capsys.readouterr().out
+
+
+def test_cli_refuses_a_mismatched_terrain_id(tmp_path, capsys) -> None:
+    args = [
+        "cosim",
+        "--c",
+        "7.6",
+        "--phi",
+        "32.8",
+        "--slope",
+        "5",
+        "--params",
+        json.dumps(FAST),
+        "--terrain-id",
+        "t0000000000000000",
+        "--out",
+        str(tmp_path / "r.parquet"),
+    ]
+    assert main(args) == EXIT_BAD_INPUT
+    assert "hash to" in capsys.readouterr().err
+    assert not (tmp_path / "r.parquet").exists()
+
+
+@pytest.mark.parametrize(
+    "c, phi, slope, params, match",
+    [
+        (7.6, 32.8, 5.0, {"terrain": "rigid", "settings": {"dtt": 1}}, "unknown cosim settings"),
+        (7.6, 32.8, 5.0, {"terrain": "rigid", "vehicle": {"mass": 1}}, "unknown vehicle"),
+        (-1.0, 32.8, 5.0, {"terrain": "rigid"}, "terrain out of range"),
+        (7.6, 95.0, 5.0, {"terrain": "rigid"}, "terrain out of range"),
+        (7.6, 32.8, float("nan"), {"terrain": "rigid"}, "--slope"),
+    ],
+)
+def test_bad_cosim_inputs(c, phi, slope, params, match) -> None:
+    with pytest.raises(ConfigError, match=match):
+        cosimulate(c, phi, slope, validate_section("cosim", params))
+
+
+def _manifest(n: int) -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "terrain_id": [f"t{i:016x}" for i in range(n)],
+            "design": "gs_3",
+            "method": "gaussian",
+            "rank": np.arange(n),
+            "c_kpa": np.linspace(5, 9, n),
+            "phi_deg": np.linspace(20, 30, n),
+            "slope_deg": np.linspace(0, 20, n),
+        }
+    )
+
+
+def _run(tid: str, status: str, v: float) -> pd.DataFrame:
+    return pd.DataFrame([{"terrain_id": tid, "c_kpa": 0.0, "status": status, "v_kmh": v}])
+
+
+def test_collect_joins_in_rank_order_and_keeps_failures() -> None:
+    m = _manifest(3)
+    runs = [
+        _run(m.terrain_id[2], "failed", np.nan),
+        _run(m.terrain_id[0], "ok", 40.0),
+        _run(m.terrain_id[1], "immobilised", 0.0),
+    ]
+    d = collect_dataset(m, runs)
+    assert d["rank"].tolist() == [0, 1, 2]
+    assert d["status"].tolist() == ["ok", "immobilised", "failed"]
+    np.testing.assert_allclose(d["c_kpa"], m["c_kpa"])  # the manifest's, not the record's
+    assert np.isnan(d["v_kmh"].iloc[2])
+
+
+def test_collect_rejects_missing_and_duplicate_records() -> None:
+    m = _manifest(2)
+    with pytest.raises(ConfigError, match="no co-simulation record"):
+        collect_dataset(m, [_run(m.terrain_id[0], "ok", 1.0)])
+    with pytest.raises(ConfigError, match="more than one record"):
+        collect_dataset(
+            m, [_run(m.terrain_id[0], "ok", 1.0)] * 2 + [_run(m.terrain_id[1], "ok", 1.0)]
+        )
