@@ -88,6 +88,7 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     wd = copy_workflow(tmp_path)
     res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml")
     assert res.returncode == 0, res.stdout + res.stderr
+    assert "gspknn campaign: 42 co-simulations (0 done, 42 to run)" in res.stdout + res.stderr
     names = ["gs_6", "gs_12", "random_6", "random_12", "lhs_6", "lhs_12", "val_3", "val_6"]
     data = {n: pd.read_parquet(wd / "results" / "datasets" / f"{n}.parquet") for n in names}
     ids = set().union(*(set(d["terrain_id"]) for d in data.values()))

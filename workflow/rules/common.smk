@@ -69,3 +69,19 @@ def terrain_parameters(terrain_id):
         _TERRAINS[key] = table.drop_duplicates("terrain_id").set_index("terrain_id")
     row = _TERRAINS[key].loc[terrain_id]
     return {k: repr(float(row[k])) for k in ("c_kpa", "phi_deg", "slope_deg")}
+
+
+onstart:
+    from gspknn.campaign import estimate, timed_seconds
+
+    done = len(list(Path("results/cosim").glob("t*.parquet")))
+    timings = timed_seconds(Path("benchmarks/run_cosim").glob("*.tsv"))
+    print(
+        estimate(
+            config["sampling"],
+            config["cosim"]["terrain"],
+            workflow.cores,
+            done,
+            timings,
+        )
+    )

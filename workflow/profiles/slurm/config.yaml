@@ -1,0 +1,27 @@
+# SLURM profile for snakemake-executor-plugin-slurm (pip install -e ".[slurm]"):
+#   snakemake --workflow-profile workflow/profiles/slurm
+# Each job is submitted with sbatch; resources below are per rule (runtime in minutes).
+executor: slurm
+jobs: 100
+latency-wait: 60
+printshellcmds: true
+rerun-incomplete: true
+# MLflow's SQLite store takes one writer at a time.
+resources:
+  - mlflow=1
+default-resources:
+  - mem_mb=2000
+  - runtime=30
+set-resources:
+  terrain:
+    mem_mb: 4000
+    runtime: 10
+  sample:
+    mem_mb: 4000
+    runtime: 10
+  run_cosim:
+    mem_mb: 2000
+    runtime: 30
+  collect_dataset:
+    mem_mb: 2000
+    runtime: 10
