@@ -14,6 +14,8 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/terrain.smk"
 include: "workflow/rules/sampling.smk"
 include: "workflow/rules/cosim.smk"
+include: "workflow/rules/models.smk"
+include: "workflow/rules/evaluation.smk"
 
 
 rule all:

@@ -57,3 +57,39 @@ tracking:
 # Plot settings.
 preview:
   dpi: 120
+
+# Surrogates (section IV) and their hyper-parameters (gspknn.models.make_model).
+models:
+  pknn:                          # PSO 40 particles x 100 iterations, eq. 7 constants
+    hidden_layer_sizes: [40, 40, 40]
+    n_particles: 40
+    pso_iter: 100
+    inertia: 0.729
+    cognitive: 1.495
+    social: 1.495
+  bpnn:
+    hidden_layer_sizes: [40, 40, 40]
+  boosted_trees: {n_estimators: 300, learning_rate: 0.05, max_depth: 3, min_samples_leaf: 8}
+  knn: {n_neighbors: 10, power: 2.0}
+  svm: {C: 10.0, epsilon: 0.05, gamma: scale, kernel: rbf}
+
+# Experiments of section V. Designs come from `sampling`: Fig. 6 uses every GS size,
+# Tables II-V the largest design of each method and the validation sets.
+evaluation:
+  class_counts: [2, 5, 7]        # speed classes (Figs. 5-6, Table V)
+  speed_range_kmh: [0.0, 80.0]   # equal-width class bins over this range, for every model
+  p_classes: 7                   # P = class accuracy at this class count
+  train_fraction: 0.7            # 70/30 splits (Fig. 6, Table II)
+  repeats: 10                    # splits per design
+  cv_folds: 10                   # k-fold cross-validation (Tables III, IV)
+  confidence: 0.95               # Wilson interval of Table V's error rate
+  fig6_models: [pknn, bpnn, boosted_trees, knn, svm]
+  table5_models: [bpnn, pknn]
+  map_model: pknn                # draws the global mobility map (Fig. 7)
+  map_classes: 7
+  cone_index: {unit_weight_kn_m3: 16.0, depth_m: 0.075, cone_diameter_m: 0.0203}
+  threads: 1                     # torch threads per training job
+
+# Plot settings of Figs. 5-7.
+figures:
+  dpi: 150

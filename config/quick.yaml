@@ -5,7 +5,15 @@ terrain:
     rows: 24
     cols: 30
 sampling:
-  sizes: [6, 12]
-  validation_sizes: [3, 6]
+  sizes: [4, 8]
+  validation_sizes: [2, 4]
 tracking:
   experiment: gspknn-quick
+models:
+  pknn: {hidden_layer_sizes: [8, 8], n_particles: 8, pso_iter: 10, max_iter: 200}
+  bpnn: {hidden_layer_sizes: [8, 8], max_iter: 200}
+  boosted_trees: {n_estimators: 20, learning_rate: 0.1, max_depth: 2, min_samples_leaf: 1}
+  knn: {n_neighbors: 3, power: 2.0}
+evaluation:
+  repeats: 2
+  cv_folds: 3

@@ -243,6 +243,369 @@ def run_collect(args: argparse.Namespace) -> None:
     log.info("%s: %d terrains, status %s", args.out.name, len(dataset), counts)
 
 
+# --- evaluation (section V) -----------------------------------------------------------------
+
+
+def _dataset_arg(text: str) -> tuple[str, Path]:
+    name, sep, path = text.partition("=")
+    if not sep or not name or not path:
+        raise argparse.ArgumentTypeError(f"expected NAME=PATH, got {text!r}")
+    return name, Path(path)
+
+
+def _read_datasets(pairs: list[tuple[str, Path]]) -> dict[str, Any]:
+    from gspknn.io import InputError, read_parquet
+
+    out = {}
+    for name, path in pairs:
+        df = read_parquet(path)
+        missing = {"c_kpa", "phi_deg", "slope_deg", "v_kmh", "status"} - set(df.columns)
+        if missing:
+            raise InputError(f"{path}: not a co-simulation dataset (missing {sorted(missing)})")
+        out[name] = df
+    return out
+
+
+def _evaluation_params(args: argparse.Namespace) -> tuple[dict, dict]:
+    ev = validate_section("evaluation", args.params.get("evaluation", {}))
+    models = validate_section("models", args.params.get("models", {}))
+    import torch
+
+    torch.set_num_threads(ev["threads"])
+    return ev, models
+
+
+def _add_evaluation_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--params",
+        type=_json_arg,
+        required=True,
+        help='{"evaluation": ..., "models": ...} config sections (JSON).',
+    )
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+
+
+def add_experiment(sub: argparse._SubParsersAction) -> None:
+    p = _parser("experiment", sub, "Run one experiment of section V on co-simulation datasets.")
+    p.add_argument("--kind", choices=("fig6", "table3", "table4", "table5"), required=True)
+    p.add_argument(
+        "--dataset",
+        type=_dataset_arg,
+        action="append",
+        required=True,
+        help="NAME=PATH of a design's dataset (repeat); validation sets are named val_*.",
+    )
+    _add_evaluation_args(p)
+    p.add_argument("--tracking", type=_json_arg, default={"enabled": False}, help="Tracking.")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="Result (Parquet): the runs for fig6, the summary table otherwise.",
+    )
+    p.add_argument("--runs", type=Path, default=None, help="One row per fit (Parquet).")
+    p.set_defaults(func=run_experiment)
+
+
+def run_experiment(args: argparse.Namespace) -> None:
+    from gspknn.config import content_hash
+    from gspknn.evaluation import experiments as ex
+    from gspknn.io import write_parquet
+
+    ev, models = _evaluation_params(args)
+    tracking = validate_section("tracking", args.tracking)
+    data = _read_datasets(args.dataset)
+    train = {k: v for k, v in data.items() if not k.startswith("val_")}
+    val = sorted((k for k in data if k.startswith("val_")), key=ex.design_size)
+    ids = {
+        k: content_hash(v[["terrain_id", "v_kmh"]].to_dict(orient="list")) for k, v in data.items()
+    }
+    on_fit = ex.mlflow_fit_logger(tracking, dataset_ids=ids)
+    common = {
+        "speed_range": ev["speed_range_kmh"],
+        "seed": args.seed,
+        "on_fit": on_fit,
+        "cone_index_params": ev["cone_index"],
+    }
+    if args.kind == "fig6":
+        result = ex.fig6_protocol(
+            train,
+            {m: models[m] for m in ev["fig6_models"]},
+            class_counts=ev["class_counts"],
+            train_fraction=ev["train_fraction"],
+            repeats=ev["repeats"],
+            **common,
+        )
+    elif args.kind in ("table3", "table4", "table5"):
+        main_design = max(
+            (k for k in train if k.startswith("gs_")), key=ex.design_size, default=None
+        )
+        if main_design is None:
+            raise ConfigError("--dataset: a GS design (gs_*) is required")
+        if args.kind == "table3":
+            result = ex.table3(
+                train[main_design],
+                models["pknn"],
+                design=main_design,
+                p_classes=ev["p_classes"],
+                cv_folds=ev["cv_folds"],
+                **common,
+            )
+        elif args.kind == "table4":
+            if not val:
+                raise ConfigError("--dataset: table4 needs a validation set (val_*)")
+            order = sorted(train, key=lambda k: ("random", "lhs", "gs").index(k.split("_")[0]))
+            result = ex.table4(
+                data,
+                models["pknn"],
+                designs=order,
+                val_design=val[-1],
+                p_classes=ev["p_classes"],
+                cv_folds=ev["cv_folds"],
+                **common,
+            )
+        else:
+            result = ex.table5(
+                data,
+                {m: models[m] for m in ev["table5_models"]},
+                train_design=main_design,
+                val_designs=val,
+                class_counts=ev["class_counts"],
+                confidence=ev["confidence"],
+                **common,
+            )
+    # Fig. 6's product is its runs (one row per fit and class count), summarised downstream
+    write_parquet(result.runs if args.kind == "fig6" else result.table, args.out)
+    if args.runs:
+        write_parquet(result.runs, args.runs)
+    log.info("%s:\n%s", args.kind, result.table.to_string(max_cols=12))
+
+
+def add_mobility_map(sub: argparse._SubParsersAction) -> None:
+    p = _parser("mobility-map", sub, "Train the map model and predict every raster (Fig. 7).")
+    p.add_argument("--dataset", type=_dataset_arg, required=True, help="NAME=PATH, the GS design.")
+    p.add_argument("--rasters", type=Path, required=True, help="rasters.parquet of the map.")
+    _add_evaluation_args(p)
+    p.add_argument("--tracking", type=_json_arg, default={"enabled": False}, help="Tracking.")
+    p.add_argument("--out-model", type=Path, required=True, help="Fitted model (joblib).")
+    p.add_argument("--out-predictions", type=Path, required=True, help="Per-raster Parquet.")
+    p.add_argument("--out-class", type=Path, required=True, help="Class GeoTIFF.")
+    p.add_argument("--out-speed", type=Path, required=True, help="Speed GeoTIFF.")
+    p.add_argument("--out-timing", type=Path, required=True, help="Timing JSON.")
+    p.set_defaults(func=run_mobility_map)
+
+
+def run_mobility_map(args: argparse.Namespace) -> None:
+    import joblib
+
+    from gspknn.config import content_hash
+    from gspknn.evaluation import experiments as ex
+    from gspknn.evaluation.maps import write_map_geotiffs
+    from gspknn.io import atomic_path, parquet_metadata, read_parquet, write_json, write_parquet
+    from gspknn.terrain import terrain_from_frame
+    from gspknn.tracking import tracked_run
+
+    ev, models = _evaluation_params(args)
+    tracking = validate_section("tracking", args.tracking)
+    name, _ = args.dataset
+    dataset = _read_datasets([args.dataset])[name]
+    rasters = read_parquet(args.rasters)
+    geometry = terrain_from_frame(rasters, parquet_metadata(args.rasters)).geometry
+    model_name = ev["map_model"]
+    fit = ex.fit_final(
+        dataset,
+        model_name,
+        models[model_name],
+        design=name,
+        seed=args.seed,
+        cone_index_params=ev["cone_index"],
+    )
+    edges = ex.speed_class_edges(ev["speed_range_kmh"], [ev["map_classes"]])[ev["map_classes"]]
+    predictions, seconds = ex.predict_map(
+        fit.model, rasters, edges=edges, cone_index_params=ev["cone_index"]
+    )
+    timing = {
+        "fit_seconds": fit.fit_seconds,
+        "map_seconds": seconds,
+        "n_rasters": len(rasters),
+        "model": model_name,
+        "design": name,
+        "edges_kmh": [float(e) for e in edges],
+    }
+    with atomic_path(args.out_model) as tmp:
+        joblib.dump(fit.model, tmp)
+    write_parquet(predictions, args.out_predictions)
+    write_map_geotiffs(predictions, geometry, args.out_class, args.out_speed)
+    write_json(timing, args.out_timing)
+    dataset_id = content_hash(dataset[["terrain_id", "v_kmh"]].to_dict(orient="list"))
+    with tracked_run(
+        tracking,
+        f"map {name} {model_name}",
+        params={"model_params": models[model_name]},
+        dataset_id=dataset_id,
+        tags={"gspknn.stage": "mobility-map"},
+    ) as run:
+        run.log_metrics({"fit_seconds": fit.fit_seconds, "map_seconds": seconds})
+        run.log_artifact(args.out_model)
+    log.info(
+        "map of %d rasters predicted in %.3f s (fit %.1f s)", len(rasters), seconds, fit.fit_seconds
+    )
+
+
+def add_table(sub: argparse._SubParsersAction) -> None:
+    p = _parser("table", sub, "Write one of the paper's tables beside its numbers (CSV, Markdown).")
+    p.add_argument("--kind", choices=("II", "III", "IV", "V", "fig6"), required=True)
+    p.add_argument(
+        "--input",
+        type=Path,
+        nargs="+",
+        required=True,
+        help="Experiment outputs: Fig. 6 runs (II, fig6) or the experiment table.",
+    )
+    _add_evaluation_args(p)
+    p.add_argument("--main-design", default=None, help="Table II's design (default: largest gs).")
+    p.add_argument("--csv", type=Path, required=True, help="CSV to write.")
+    p.add_argument("--md", type=Path, required=True, help="Markdown to write.")
+    p.set_defaults(func=run_table)
+
+
+def run_table(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from gspknn.evaluation import experiments as ex
+    from gspknn.evaluation.tables import write_table
+    from gspknn.io import read_parquet
+
+    ev, _ = _evaluation_params(args)
+    frames = pd.concat([read_parquet(p) for p in args.input], ignore_index=True)
+    if args.kind == "II":
+        design = args.main_design or max(frames["design"].unique(), key=ex.design_size)
+        ours = ex.table2(frames, design=design, p_classes=ev["p_classes"])
+    elif args.kind == "fig6":
+        ours = ex.fig6_summary(frames)
+    else:
+        ours = frames
+    write_table(args.kind, ours, args.csv, args.md)
+
+
+def add_plot(sub: argparse._SubParsersAction) -> None:
+    p = _parser("plot", sub, "Draw Fig. 5, 6 or 7.")
+    p.add_argument("--figure", choices=("fig5", "fig6", "fig7"), required=True)
+    p.add_argument(
+        "--input",
+        type=Path,
+        required=True,
+        help="fig5: a dataset; fig6: the Fig. 6 table CSV; fig7: map predictions.",
+    )
+    p.add_argument("--rasters", type=Path, default=None, help="rasters.parquet (fig7).")
+    p.add_argument("--timing", type=Path, default=None, help="Map timing JSON (fig7 edges).")
+    _add_evaluation_args(p)
+    p.add_argument("--dpi", type=int, default=150, help="Resolution.")
+    p.add_argument("--out", type=Path, required=True, help="PNG to write.")
+    p.set_defaults(func=run_plot)
+
+
+def run_plot(args: argparse.Namespace) -> None:
+    import numpy as np
+    import pandas as pd
+
+    from gspknn.evaluation import figures
+    from gspknn.io import InputError, parquet_metadata, read_parquet, save_figure
+    from gspknn.terrain import terrain_from_frame
+
+    ev, _ = _evaluation_params(args)
+    if args.figure == "fig5":
+        fig = figures.fig5(
+            read_parquet(args.input),
+            class_counts=ev["class_counts"],
+            speed_range=ev["speed_range_kmh"],
+            title=args.input.stem,
+        )
+    elif args.figure == "fig6":
+        fig = figures.fig6(pd.read_csv(args.input))
+    else:
+        if args.rasters is None or args.timing is None:
+            raise InputError("fig7 needs --rasters and --timing")
+        rasters = read_parquet(args.rasters)
+        geometry = terrain_from_frame(rasters, parquet_metadata(args.rasters)).geometry
+        edges = np.asarray(json.loads(args.timing.read_text())["edges_kmh"])
+        fig = figures.fig7(read_parquet(args.input), geometry, edges=edges)
+    save_figure(fig, args.out, dpi=args.dpi)
+
+
+def add_report(sub: argparse._SubParsersAction) -> None:
+    p = _parser("report", sub, "Write results/report.md: our tables beside the paper's.")
+    p.add_argument(
+        "--table",
+        type=_dataset_arg,
+        action="append",
+        required=True,
+        help="KIND=CSV of a written table (II, III, IV, V, fig6).",
+    )
+    p.add_argument(
+        "--dataset",
+        type=_dataset_arg,
+        action="append",
+        required=True,
+        help="NAME=PATH of every design's dataset.",
+    )
+    p.add_argument("--rasters", type=Path, required=True, help="rasters.parquet of the map.")
+    p.add_argument("--timing", type=Path, required=True, help="Map timing JSON.")
+    p.add_argument(
+        "--figure",
+        type=_dataset_arg,
+        action="append",
+        default=[],
+        help="NAME=PATH of a figure, linked relative to the report.",
+    )
+    _add_evaluation_args(p)
+    p.add_argument("--simulator", type=_json_arg, required=True, help="The cosim config (JSON).")
+    p.add_argument("--out", type=Path, required=True, help="Markdown to write.")
+    p.set_defaults(func=run_report)
+
+
+def run_report(args: argparse.Namespace) -> None:
+    import os
+
+    import pandas as pd
+
+    from gspknn.evaluation import experiments as ex
+    from gspknn.evaluation.report import write_report
+    from gspknn.io import read_parquet
+
+    ev, _ = _evaluation_params(args)
+    comparisons = {kind: pd.read_csv(path) for kind, path in args.table}
+    data = _read_datasets(args.dataset)
+    timing = json.loads(args.timing.read_text())
+    n_rasters = len(read_parquet(args.rasters))
+    gs = max((k for k in data if k.startswith("gs_")), key=ex.design_size)
+    others = {
+        k.split("_")[0]: data[k]["wall_time"]
+        for k in data
+        if k.split("_")[0] in ("lhs", "random") and ex.design_size(k) == ex.design_size(gs)
+    }
+    time_acc = ex.time_accounting(
+        data[gs]["wall_time"],
+        n_rasters,
+        surrogate_seconds=timing["fit_seconds"] + timing["map_seconds"],
+        others=others,
+    )
+    base = args.out.parent
+    figs = {name: os.path.relpath(path, base) for name, path in args.figure}
+    sim = validate_section("cosim", args.simulator)
+    write_report(
+        args.out,
+        comparisons=comparisons,
+        settings={**ev, "seed": args.seed},
+        time=time_acc,
+        map_seconds=timing["map_seconds"],
+        n_map_rasters=timing["n_rasters"],
+        figures=figs,
+        datasets=ex.dataset_summary(data),
+        notes=[f"Co-simulation terrain model: {sim['terrain']} (config cosim.terrain)."],
+    )
+
+
 # --- main ------------------------------------------------------------------------------------
 
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
@@ -251,6 +614,11 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     add_sample,
     add_cosim,
     add_collect,
+    add_experiment,
+    add_mobility_map,
+    add_table,
+    add_plot,
+    add_report,
 )
 
 

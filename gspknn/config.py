@@ -79,6 +79,8 @@ def _semantic_errors(section: str, node: Any) -> list[str]:
         domain = node.get("domain", {})
         for key in ("c_kpa", "phi_deg"):
             _ordered_pair(errors, domain.get(key), f"sampling.domain.{key}")
+    if section == "evaluation":
+        _ordered_pair(errors, node.get("speed_range_kmh"), "evaluation.speed_range_kmh")
     if section == "terrain" and node.get("source") == "geotiff":
         for key in ("elevation", "soil_id"):
             if not node.get("geotiff", {}).get(key):

@@ -33,7 +33,7 @@ def _terrain_args(cfg: dict, out) -> list[str]:
 
 
 def _sample_args(cfg: dict, rasters, out) -> list[str]:
-    names = ["gs_6", "gs_12", "random_6", "random_12", "lhs_6", "lhs_12", "val_3", "val_6"]
+    names = ["gs_4", "gs_8", "random_4", "random_8", "lhs_4", "lhs_8", "val_2", "val_4"]
     return [
         "sample",
         "--rasters",
@@ -70,8 +70,8 @@ def test_terrain_plot_and_sample_stages(tmp_path) -> None:
     )
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
     assert main(_sample_args(cfg, tmp_path / "r.parquet", tmp_path)) == 0
-    gs = pd.read_parquet(tmp_path / "gs_12.parquet")
-    assert len(gs) == 12 and gs["terrain_id"].is_unique
+    gs = pd.read_parquet(tmp_path / "gs_8.parquet")
+    assert len(gs) == 8 and gs["terrain_id"].is_unique
     fits = pd.read_csv(tmp_path / "fits.csv")
     assert set(fits.columns) >= {"soil_id", "c_mean_kpa", "phi_std_deg"}
 

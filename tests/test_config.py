@@ -12,7 +12,7 @@ from tests.conftest import load_config
 
 def test_shipped_configs_validate(default_config, quick_config) -> None:
     assert default_config["sampling"]["sizes"] == [220, 440, 660]
-    assert quick_config["sampling"]["sizes"] == [6, 12]
+    assert quick_config["sampling"]["sizes"] == [4, 8]
     s = default_config["terrain"]["synthetic"]
     assert s["rows"] * s["cols"] == 5490
     assert s["rows"] * s["cols"] * s["cell_size_m"] ** 2 / 1e6 == pytest.approx(300.6, abs=0.1)

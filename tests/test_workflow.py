@@ -55,8 +55,8 @@ def test_quick_samples_run_for_real_and_repeat_byte_for_byte(tmp_path) -> None:
     for f in (
         "terrain/rasters.parquet",
         "terrain/preview.png",
-        "samples/gs_12.parquet",
-        "samples/val_6.parquet",
+        "samples/gs_8.parquet",
+        "samples/val_4.parquet",
         "samples/soil_gaussians.csv",
     ):
         assert (a / "results" / f).is_file()
@@ -76,7 +76,7 @@ def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
     res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/dpi.yaml")
     out = res.stdout + res.stderr
     assert "plot_terrain" in out and "rule sample:" not in out and "rule terrain:" not in out
-    (wd / "config" / "size.yaml").write_text("sampling:\n  validation_sizes: [3, 7]\n")
+    (wd / "config" / "size.yaml").write_text("sampling:\n  validation_sizes: [2, 5]\n")
     res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/size.yaml")
     out = res.stdout + res.stderr
     assert "sample" in out and "rule terrain:" not in out
@@ -88,17 +88,55 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     wd = copy_workflow(tmp_path)
     res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml")
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "gspknn campaign: 42 co-simulations (0 done, 42 to run)" in res.stdout + res.stderr
-    names = ["gs_6", "gs_12", "random_6", "random_12", "lhs_6", "lhs_12", "val_3", "val_6"]
+    assert "gspknn campaign: 28 co-simulations (0 done, 28 to run)" in res.stdout + res.stderr
+    names = ["gs_4", "gs_8", "random_4", "random_8", "lhs_4", "lhs_8", "val_2", "val_4"]
     data = {n: pd.read_parquet(wd / "results" / "datasets" / f"{n}.parquet") for n in names}
     ids = set().union(*(set(d["terrain_id"]) for d in data.values()))
     records = list((wd / "results" / "cosim").glob("t*.parquet"))
-    assert len(records) == len(ids) == 12 * 3 + 6  # nested designs share their simulations
+    assert len(records) == len(ids) == 8 * 3 + 4  # nested designs share their simulations
     for name, d in data.items():
         assert len(d) == int(name.split("_")[1])
         assert set(d["status"]) <= {"ok", "immobilised", "timeout", "failed"}
         usable = d["status"].isin(["ok", "immobilised"])
         assert d.loc[usable, "v_kmh"].ge(0).all() and d.loc[~usable, "v_kmh"].isna().all()
-    assert data["gs_12"]["terrain_id"].tolist()[:6] == data["gs_6"]["terrain_id"].tolist()
+    assert data["gs_8"]["terrain_id"].tolist()[:4] == data["gs_4"]["terrain_id"].tolist()
+    results = wd / "results"
+    for table in ("table2", "table3", "table4", "table5", "fig6"):
+        assert (results / "tables" / f"{table}.csv").is_file()
+        assert (results / "tables" / f"{table}.md").read_text().startswith("**")
+    for fig in ("fig5", "fig6", "fig7"):
+        assert (results / "figures" / f"{fig}.png").read_bytes()[:4] == b"\x89PNG"
+    assert (results / "map" / "mobility_class.tif").is_file()
+    report = (results / "report.md").read_text()
+    assert "Table II" in report and "Table V" in report
+    t5 = pd.read_csv(results / "tables" / "table5.csv")
+    assert set(t5["test_design"]) == {"val_2", "val_4"}
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml")
     assert "Nothing to be done" in res.stdout + res.stderr
+    res = run_snakemake(wd, "--configfile", "config/quick.yaml", "--report", "results/r.html")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert (results / "r.html").stat().st_size > 10_000
+    # a PSO setting reruns training, tables, figures drawn from them and the report only
+    (wd / "config" / "pso.yaml").write_text("models:\n  pknn:\n    pso_iter: 11\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/pso.yaml")
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert "run_cosim" not in jobs and "sample" not in jobs and "terrain" not in jobs
+    assert {"fig6_experiment", "table_experiment", "mobility_map", "write_report"} <= set(jobs)
+    # a plotting setting redraws the figures only
+    (wd / "config" / "dpi.yaml").write_text("figures:\n  dpi: 90\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dpi.yaml")
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert set(jobs) - {"all"} == {"plot_fig5", "plot_fig6", "plot_fig7"}
+
+
+def _job_counts(dry_run_output: str) -> dict[str, int]:
+    """Rule -> job count from the 'Job stats' table of a dry run."""
+    lines = dry_run_output.split("Job stats:")[-1].splitlines()
+    out = {}
+    for line in lines[3:]:
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].isdigit():
+            break
+        if parts[0] != "total":
+            out[parts[0]] = int(parts[1])
+    return out

@@ -209,6 +209,109 @@ properties:
         description: MLflow tracking URI.
       experiment: {type: string, minLength: 1, default: gspknn, description: Experiment name.}
 
+  models:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >-
+      Hyper-parameters of the five surrogates (gspknn.models.make_model); random_state comes
+      from the master seed.
+    properties:
+      pknn:
+        type: object
+        default:
+          hidden_layer_sizes: [40, 40, 40]
+          n_particles: 40
+          pso_iter: 100
+          inertia: 0.729
+          cognitive: 1.495
+          social: 1.495
+        description: PKNN (section IV); PSO 40 x 100, s = 0.729, l1 = l2 = 1.495 (eq. 7).
+      bpnn:
+        type: object
+        default: {hidden_layer_sizes: [40, 40, 40]}
+        description: BPNN, the same network trained by backpropagation.
+      boosted_trees:
+        type: object
+        default: {n_estimators: 300, learning_rate: 0.05, max_depth: 3, min_samples_leaf: 8}
+        description: Gradient-boosted trees (scikit-learn).
+      knn:
+        type: object
+        default: {n_neighbors: 10, power: 2.0}
+        description: Distance-weighted k-NN.
+      svm:
+        type: object
+        default: {C: 10.0, epsilon: 0.05, gamma: scale, kernel: rbf}
+        description: Support vector regression (scikit-learn SVR).
+
+  evaluation:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >-
+      Experiments of section V (Fig. 6, Tables II-V, Fig. 7). Designs are taken from the
+      sampling config: Fig. 6 uses every GS size, Tables II-V the largest design of each
+      method, Table IV's held-out set and Table V the validation sets.
+    properties:
+      class_counts:
+        type: array
+        items: {type: integer, minimum: 2}
+        minItems: 1
+        uniqueItems: true
+        default: [2, 5, 7]
+        description: Speed-class counts (Fig. 5, Fig. 6, Table V).
+      speed_range_kmh:
+        type: array
+        items: {type: number, minimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [0.0, 80.0]
+        description: >-
+          Range of the equal-width class bins, shared by every model (the vehicle's rigid-ground
+          top speed is about 70 km/h).
+      p_classes: {type: integer, minimum: 2, default: 7, description: Class count behind P.}
+      train_fraction:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.7
+        description: Training share of the Fig. 6 and Table II splits.
+      repeats: {type: integer, minimum: 1, default: 10, description: Random 70/30 splits.}
+      cv_folds: {type: integer, minimum: 2, default: 10, description: k of the k-fold CV.}
+      confidence:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.95
+        description: Level of the Wilson interval on Table V's error rate.
+      fig6_models:
+        type: array
+        items: {type: string, enum: [pknn, bpnn, boosted_trees, knn, svm]}
+        minItems: 1
+        default: [pknn, bpnn, boosted_trees, knn, svm]
+        description: Algorithms compared in Fig. 6 (Table II takes PKNN and BPNN from them).
+      table5_models:
+        type: array
+        items: {type: string, enum: [pknn, bpnn, boosted_trees, knn, svm]}
+        minItems: 1
+        default: [bpnn, pknn]
+        description: Algorithms of Table V.
+      map_model:
+        type: string
+        enum: [pknn, bpnn, boosted_trees, knn, svm]
+        default: pknn
+        description: The surrogate that draws the global mobility map (Fig. 7).
+      map_classes: {type: integer, minimum: 2, default: 7, description: Classes of Fig. 7.}
+      cone_index:
+        type: object
+        default: {unit_weight_kn_m3: 16.0, depth_m: 0.075, cone_diameter_m: 0.0203}
+        description: Parameters of the cone-index relation of Table III (metrics.cone_index).
+      threads:
+        type: integer
+        minimum: 1
+        default: 1
+        description: torch threads per training job.
+
   preview:
     type: object
     additionalProperties: false
@@ -216,3 +319,10 @@ properties:
     description: Plot settings of the terrain preview.
     properties:
       dpi: {type: integer, minimum: 30, maximum: 600, default: 120, description: PNG dpi.}
+  figures:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Plot settings of Figs. 5-7.
+    properties:
+      dpi: {type: integer, minimum: 30, maximum: 600, default: 150, description: PNG dpi.}

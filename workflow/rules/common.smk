@@ -7,6 +7,7 @@ import pandas as pd
 from snakemake.utils import validate
 
 from gspknn.config import canonical_json, check_consistency
+from gspknn.evaluation.stage import design_roles
 from gspknn.sampling import design_names
 
 # JSON Schema 2020-12 (fills defaults, names the field at fault), then the range-order and
@@ -15,6 +16,15 @@ validate(config, "../../gspknn/schemas/config.schema.yaml")
 check_consistency(config)
 
 DESIGNS = design_names(config["sampling"])
+ROLES = design_roles(config["sampling"])
+# table file name -> the kind `gspknn table` writes
+TABLE_KINDS = {
+    "fig6": "fig6",
+    "table2": "II",
+    "table3": "III",
+    "table4": "IV",
+    "table5": "V",
+}
 
 
 def cfg_json(*keys):
@@ -25,12 +35,47 @@ def cfg_json(*keys):
     return canonical_json(node)
 
 
+def cfg_json_many(*sections):
+    """Several top-level config sections as one canonical JSON object."""
+    return canonical_json({key: config[key] for key in sections})
+
+
+def _dataset(design):
+    return f"results/datasets/{design}.parquet"
+
+
+def _dataset_args(designs):
+    return " ".join(f"--dataset {d}={_dataset(d)}" for d in designs)
+
+
+def experiment_designs(kind):
+    """Designs an experiment of section V reads (see gspknn.evaluation.stage)."""
+    if kind == "table3":
+        return [ROLES["main"]]
+    if kind == "table4":
+        return ROLES["table4"] + [ROLES["holdout"]]
+    return [ROLES["main"]] + ROLES["validation"]
+
+
+def table_inputs(wildcards):
+    """Experiment outputs behind one table: Fig. 6 runs for fig6 and Table II."""
+    if wildcards.table in ("fig6", "table2"):
+        return expand("results/experiments/fig6/{design}.parquet", design=ROLES["fig6"])
+    return f"results/experiments/{wildcards.table}.parquet"
+
+
 def get_final_output():
     """Targets of the default rule, all: everything the implemented stages produce."""
     return [
         rules.plot_terrain.output.preview,
         rules.sample.output.fits,
         *expand(rules.collect_dataset.output.dataset, design=DESIGNS),
+        *expand("results/tables/{table}.csv", table=TABLE_KINDS),
+        rules.plot_fig5.output.png,
+        rules.plot_fig6.output.png,
+        rules.plot_fig7.output.png,
+        rules.mobility_map.output.classes,
+        rules.write_report.output.md,
     ]
 
 

@@ -10,21 +10,21 @@ wildcard_constraints:
 rule run_cosim:
     output:
         record="results/cosim/{terrain_id}.parquet",
+    log:
+        "logs/run_cosim/{terrain_id}.log",
+    benchmark:
+        "benchmarks/run_cosim/{terrain_id}.tsv"
+    conda:
+        "../../envs/gspknn.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=30,
     params:
         c=lambda w: terrain_parameters(w.terrain_id)["c_kpa"],
         phi=lambda w: terrain_parameters(w.terrain_id)["phi_deg"],
         slope=lambda w: terrain_parameters(w.terrain_id)["slope_deg"],
         cosim=cfg_json("cosim"),
-    log:
-        "logs/run_cosim/{terrain_id}.log",
-    benchmark:
-        "benchmarks/run_cosim/{terrain_id}.tsv"
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=30,
-    conda:
-        "../../envs/gspknn.yaml"
     shell:
         "gspknn cosim --terrain-id {wildcards.terrain_id} --c {params.c} --phi {params.phi}"
         " --slope {params.slope} --params {params.cosim:q} --out {output.record} > {log} 2>&1"
