@@ -19,6 +19,11 @@ from jsonschema import Draft202012Validator, validators
 
 SCHEMA_RESOURCE = "schemas/config.schema.yaml"
 
+#: Version of the co-simulation models (vehicle, powertrain, terrains, protocol). It enters every
+#: terrain's content id, so results cached under results/cosim/ are not reused after a change
+#: that alters them: bump it with any such change.
+SIMULATOR_VERSION = "2026.12-2"
+
 
 class ConfigError(ValueError):
     """A configuration value of the wrong type, out of range, or inconsistent with another."""

@@ -23,6 +23,7 @@ def test_flat_top_speed_matches_force_balance(runs):
     ss = rigid_steady_state(0.0)
     assert rec.status == "ok", rec.reason
     assert rec.gear == ss.gear == 3
+    assert ss.locked and ss.engine_rpm == pytest.approx(ss.turbine_rpm)  # lock-up engaged
     assert rec.v_max == pytest.approx(ss.speed, rel=0.02)
     assert rec.mean_slip == pytest.approx(sum(ss.slip) / 4, rel=0.5, abs=2e-4)
     assert 0 < rec.time_to_steady < rec.sim_time <= 60.0
@@ -31,12 +32,16 @@ def test_flat_top_speed_matches_force_balance(runs):
 def test_flat_top_speed_against_published():
     """The Chrono powertrain caps the top speed below the published 105-112 km/h: the engine
     torque fades to zero before 2700 rpm and 3rd gear x bevel is 0.16, so even with no
-    converter slip and no resistance v < 2700 rpm x 0.16 x r = 76 km/h."""
+    converter slip and no resistance v < 2700 rpm x 0.16 x r = 76 km/h. The lock-up removes
+    the converter's ~1 % slip at top speed (about 71 km/h either way)."""
     p = HMMWVParams()
     bound = 2700 * RPM * 0.8 * 0.2 * p.tire_radius
     ss = rigid_steady_state(0.0, p)
     assert ss.speed < bound  # 76 km/h, so the published 105-112 km/h is out of reach
     assert ss.engine_rpm == pytest.approx(2586, abs=10)  # in the fade, just under 2700 rpm
+    open_tc = rigid_steady_state(0.0, HMMWVParams.from_dict({"powertrain": {"lockup_ratio": None}}))
+    assert not open_tc.locked and open_tc.turbine_rpm < open_tc.engine_rpm
+    assert 1.0 < ss.speed / open_tc.speed < 1.02
     # a drag-free, lossless check of the balance: less drag -> faster, bounded by the fade
     fast = rigid_steady_state(0.0, HMMWVParams.from_dict({"drag_coefficient": 0.3}))
     assert ss.speed < fast.speed < bound
@@ -50,6 +55,16 @@ def test_speed_falls_monotonically_with_slope(runs):
         ss = rigid_steady_state(s)
         assert runs[s].gear == ss.gear
         assert runs[s].v_max == pytest.approx(ss.speed, rel=0.02)
+
+
+def test_schedule_beats_chronos_turbine_rule_on_grades():
+    """Chrono's 2500 rpm turbine rule leaves the vehicle in 1st gear (4.7 m/s) on a 10 deg grade
+    and in 2nd on 5 deg; the traction schedule reaches 3rd with about 2.7 times the speed."""
+    chrono = HMMWVParams.from_dict({"powertrain": {"shift_strategy": "chrono"}})
+    old, new = rigid_steady_state(10.0, chrono), rigid_steady_state(10.0)
+    assert (old.gear, new.gear) == (1, 3)
+    assert new.speed > 2.5 * old.speed
+    assert rigid_steady_state(5.0, chrono).gear == 2 and rigid_steady_state(5.0).gear == 3
 
 
 def test_gradeability_against_published_60_percent(runs):

@@ -203,3 +203,12 @@ def test_validation_picks_stay_put_when_the_pool_changes(rasters) -> None:
     second = validation_sequence(rasters, 20, {first[3]}, cfg, 5)["raster_id"].tolist()
     assert second[:19] == [r for r in first if r != first[3]]
     assert second[19] not in first
+
+
+def test_terrain_id_changes_with_the_simulator_version(monkeypatch) -> None:
+    import gspknn.sampling.designs as designs_module
+
+    sim = {"terrain": "bekker", "settings": {}}
+    before = terrain_id(7.6, 32.8, 12.0, sim)
+    monkeypatch.setattr(designs_module, "SIMULATOR_VERSION", "next")
+    assert terrain_id(7.6, 32.8, 12.0, sim) != before

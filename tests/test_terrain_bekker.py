@@ -1,4 +1,5 @@
-"""Bekker-Wong single wheel against Bekker's closed form and the Wong-Reece integrals."""
+"""Bekker-Wong single wheel against Bekker's closed form and the Wong-Reece integrals; Reece's
+pressure-sinkage law for a terrain's (c, phi)."""
 
 from __future__ import annotations
 
@@ -16,9 +17,11 @@ from gspknn.cosim import (
     WheelGeometry,
     WheelKinematics,
     bekker_normal,
+    make_terrain,
     static_sinkage,
     wong_reece,
 )
+from gspknn.cosim.terrains import WONG_CLAYEY_SOIL, reece_moduli
 from gspknn.vehicle import HMMWVParams
 
 R, B = 0.467, 0.254  # HMMWV rigid tyre
@@ -63,7 +66,7 @@ def test_closed_form_error_grows_outside_its_range(load):
 def test_normal_integrals_are_the_exact_arc_integrals(soil):
     """W = r b int_0^t1 sigma cos, Rc = b int_0^z0 k z^n dz = b k z0^(n+1)/(n+1) (exact)."""
     z = 0.08
-    k = soil.kc / B + soil.kphi
+    k = soil.k(B)
     t1 = math.acos(1 - z / R)
 
     def sigma(t: float) -> float:
@@ -116,12 +119,63 @@ def test_traction_rises_with_slip_cohesion_and_friction():
     assert dp(5, 30, np.array([0.3])) > dp(5, 30, np.array([0.1])) > dp(5, 30, np.array([0.0]))
 
 
-def test_representative_soil_is_wong_clayey_soil():
+def test_reece_law_by_hand():
+    """p = (c k'c + gamma b k'phi)(z/b)^n (Reece 1965) with the terrain's own c."""
     soil = BekkerSoil.from_c_phi(7.6, 32.8)
-    assert (soil.n, soil.kc, soil.kphi) == (0.5, 13.19e3, 692.15e3)
-    assert soil.cohesion == 7600.0 and soil.phi_deg == 32.8
+    assert soil.reece and soil.cohesion == 7600.0 and soil.phi_deg == 32.8
+    kc_r, kphi_r, gamma, n = soil.reece_kc, soil.reece_kphi, soil.unit_weight, soil.n
+    for b, z in ((0.254, 0.03), (0.1, 0.05)):
+        p = (7600.0 * kc_r + gamma * b * kphi_r) * (z / b) ** n
+        assert soil.k(b) * z**n == pytest.approx(p, rel=1e-12)
+    # dimensionless moduli of a plausible size, both terms present
+    assert 10 < kc_r < 200 and 5 < kphi_r < 200 and n == 0.5
+
+
+def test_reece_moduli_reproduce_wong_clayey_soil_at_the_tyre_width():
+    """At the reference cohesion (4.14 kPa) the law is Wong's clayey soil (Table 2.3) at b = 0.254
+    m in value and in slope dk/db; it departs from Bekker's 1/b form away from it."""
+    ref = BekkerSoil(**{k: WONG_CLAYEY_SOIL[k] for k in ("n", "kc", "kphi", "shear_modulus")})
+    soil = BekkerSoil.from_c_phi(4.14, 13.0)
+    db = 1e-5
+    assert soil.k(B) == pytest.approx(ref.k(B), rel=1e-12)
+    slope, slope_ref = (soil.k(B + db) - soil.k(B - db)), (ref.k(B + db) - ref.k(B - db))
+    assert slope == pytest.approx(slope_ref, rel=1e-6)
+    assert abs(soil.k(0.05) / ref.k(0.05) - 1) > 0.05
+    kc_r, kphi_r = reece_moduli(0.5, 13.19e3, 692.15e3, 4.14e3, B, soil.unit_weight)
+    assert (kc_r, kphi_r) == (soil.reece_kc, soil.reece_kphi)
     assert REPRESENTATIVE_PRESSURE_SINKAGE["shear_modulus"] == 0.006
-    assert BekkerSoil.from_c_phi(7.6, 32.8, n=1.1).n == 1.1
+
+
+@pytest.mark.parametrize("load", [3000.0, 6300.0])
+def test_stronger_soil_of_the_class_sinks_less(load):
+    """Sinkage and compaction resistance fall as cohesion rises (friction angle: shear only);
+    with n = 0.5, z ~ 1/k (Bekker's closed form), so k = A c + B gives the ratios."""
+    z = [static_sinkage(load, R, B, BekkerSoil.from_c_phi(c, 30.0)) for c in (4.0, 8.0, 16.0)]
+    assert z[0] > z[1] > z[2]
+    k = [BekkerSoil.from_c_phi(c, 30.0).k(B) for c in (4.0, 8.0, 16.0)]
+    assert z[0] / z[2] == pytest.approx(k[2] / k[0], rel=0.05)
+    assert static_sinkage(load, R, B, BekkerSoil.from_c_phi(8.0, 15.0)) == pytest.approx(z[1])
+    rc = [bekker_normal(zi, R, B, BekkerSoil.from_c_phi(c, 30.0))[1] for zi, c in
+          zip(z, (4.0, 8.0, 16.0), strict=True)]  # fmt: skip
+    assert rc[0] > rc[1] > rc[2]
+
+
+def test_pressure_sinkage_overrides():
+    bekker = BekkerSoil.from_c_phi(7.6, 32.8, kphi=1000e3)
+    assert not bekker.reece and bekker.kc == 13.19e3 and bekker.kphi == 1000e3
+    assert bekker.k(B) == pytest.approx(13.19e3 / B + 1000e3)
+    assert BekkerSoil.from_c_phi(7.6, 32.8, n=0.7).n == 0.7
+    assert BekkerSoil.from_c_phi(7.6, 32.8, reece_kc=80.0).k(B) > BekkerSoil.from_c_phi(
+        7.6, 32.8
+    ).k(B)
+    with pytest.raises(ValueError):
+        BekkerSoil.from_c_phi(7.6, 32.8, kc=1e3, reece_kc=50.0)
+    with pytest.raises(ValueError):
+        BekkerSoil.from_c_phi(7.6, 32.8, k_c=1e3)
+    # the co-simulation's factory passes them through
+    terr = make_terrain("bekker", WheelGeometry(R, B), 7.6, 32.8, pressure_sinkage={"kphi": 1e6})
+    assert not terr.soil.reece and terr.soil.cohesion == 7600.0
+    assert make_terrain("bekker", WheelGeometry(R, B), 7.6, 32.8).soil.reece
 
 
 def _wheel_at(height: float, vx: float = 0.0, spin: float = 0.0) -> WheelKinematics:

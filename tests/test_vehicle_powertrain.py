@@ -1,9 +1,13 @@
-"""Powertrain: Chrono HMMWV engine map, torque converter, gearbox, driveline, drag, throttle."""
+"""Powertrain: Chrono HMMWV engine map, torque converter and lock-up, gearbox and its shift
+schedule, driveline, drag, throttle."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from gspknn.vehicle import (
     RPM,
@@ -17,6 +21,13 @@ from gspknn.vehicle import (
     reflected_inertia,
     stall_engine_speed,
     wheel_torque,
+)
+from gspknn.vehicle.powertrain import (
+    converter_output,
+    lockup_release_speed,
+    scheduled_gear,
+    shift_schedule,
+    tractive_torque,
 )
 
 P = PowertrainParams()
@@ -57,7 +68,7 @@ def test_stall_speed_balances_engine_and_converter():
     assert 2500 < w / RPM < 2700  # Chrono's loose converter lets the engine reach its fade
 
 
-def test_shift_logic():
+def test_chrono_shift_logic():
     up, down = P.upshift_rpm * RPM, P.downshift_rpm * RPM
     assert next_gear(1, up * 1.01, P) == 2
     assert next_gear(3, up * 1.5, P) == 3  # no 4th gear
@@ -83,6 +94,9 @@ def test_reflected_inertia_by_hand():
     # 3rd gear: ingear 0.3 / (0.8 * 0.2)^2 + (0.5 + 0.5) / 0.2^2 + (0.5 + 0.5) / 0.2^2, over 4
     assert reflected_inertia(3, P) == pytest.approx((0.3 / 0.16**2 + 25 + 25) / 4)
     assert reflected_inertia(1, P) > reflected_inertia(2, P) > reflected_inertia(3, P)
+    # lock-up: the engine (1.6 kg m^2) turns with the turbine
+    extra = reflected_inertia(3, P, locked=True) - reflected_inertia(3, P)
+    assert extra == pytest.approx(1.6 / 0.16**2 / 4)
 
 
 def test_powertrain_runs_up_to_stall_with_wheels_held():
@@ -118,3 +132,102 @@ def test_drag_and_throttle():
     cruise = ThrottleController(ramp_time=0.5, target_speed=10.0, gain=0.5)
     assert cruise(3.0, 9.0) == pytest.approx(0.5)
     assert cruise(3.0, 11.0) == 0.0
+
+
+def test_converter_output_balances_engine_and_impeller():
+    for rpm in (0.0, 800.0, 1600.0, 2200.0):
+        w_t = rpm * RPM
+        w_e, t_out = converter_output(w_t, P)
+        t_in, t_out_ref = converter_torques(w_e, w_t, P)
+        assert engine_torque(w_e, 1.0, P) == pytest.approx(t_in, rel=1e-8)
+        assert t_out == pytest.approx(t_out_ref) and w_e > w_t
+    assert converter_output(0.0, P)[0] == pytest.approx(stall_engine_speed(P), rel=1e-8)
+    # beyond the fade the engine cannot drive the turbine: no thrust
+    assert converter_output(2700 * RPM, P)[1] == 0.0
+
+
+def test_upshifts_at_the_tractive_effort_crossover():
+    """The traction schedule upshifts where the next gear starts to pull harder, which is well
+    below Chrono's 2500 rpm turbine speed (a loaded, loose converter never gets there)."""
+    s = shift_schedule(P)
+    assert len(s.up) == len(s.down) == 2
+    for k, w in enumerate(s.up, start=1):
+        assert tractive_torque(w, k, P) == pytest.approx(tractive_torque(w, k + 1, P), rel=1e-6)
+        assert tractive_torque(0.97 * w, k, P) > tractive_torque(0.97 * w, k + 1, P)
+        assert tractive_torque(1.03 * w, k, P) < tractive_torque(1.03 * w, k + 1, P)
+        assert w / P.gear_ratios[k - 1] < P.upshift_rpm * RPM
+        assert s.down[k - 1] == pytest.approx(0.8 * w)  # 20 % hysteresis
+
+
+def test_schedule_hysteresis_prevents_hunting():
+    s = shift_schedule(P)
+    up1, up2 = s.up
+    assert scheduled_gear(1, 0.99 * up1, P) == 1
+    assert scheduled_gear(1, up1, P) == 2
+    assert scheduled_gear(2, up1, P) == 2  # just after the upshift: no way back
+    assert scheduled_gear(2, 0.81 * up1, P) == 2
+    assert scheduled_gear(2, 0.79 * up1, P) == 1
+    assert scheduled_gear(2, up2, P) == 3
+    assert scheduled_gear(3, 10 * up2, P) == 3  # no 4th gear
+    assert scheduled_gear(3, 0.79 * up2, P) == 2
+
+
+def _drive(strategy: str, resist: float, t_end: float = 25.0, dt: float = 5e-3):
+    """A lumped vehicle (mass m, rigid rolling radius r, no slip) under a constant resistance:
+    m dv/dt = 4 T_w / r - R with all wheels at v / r, full throttle."""
+    p = PowertrainParams.from_dict({"shift_strategy": strategy})
+    pt, m, r, v = Powertrain(p), 2690.0, 0.467, 0.0
+    for k in range(round(t_end / dt)):
+        t_w = pt.step(k * dt, dt, 1.0, np.full(4, v / r))
+        v = max(0.0, v + dt * (4 * t_w[0] / r - resist) / m)
+    return pt, v
+
+
+def test_loaded_vehicle_leaves_first_gear_only_with_the_schedule():
+    """R = 10 kN: in 1st the converter settles with the turbine below 2500 rpm, so Chrono's rule
+    stays there; the schedule upshifts at the crossover and settles in 2nd where the 2nd-gear
+    tractive effort equals R, about 40 % faster."""
+    resist, r, b = 10e3, 0.467, P.bevel_ratio
+
+    def speed_in(gear: int) -> float:  # steady speed of the tractive-effort curve in gear
+        return brentq(lambda v: tractive_torque(v / (r * b), gear, P) / (b * r) - resist, 0.1, 9)
+
+    chrono, v_chrono = _drive("chrono", resist)
+    assert chrono.gear == 1
+    assert v_chrono == pytest.approx(speed_in(1), rel=0.01)
+    assert v_chrono / (r * P.gear_ratios[0] * b) < P.upshift_rpm * RPM
+    traction, v_traction = _drive("traction", resist)
+    assert traction.gear == 2
+    assert v_traction == pytest.approx(speed_in(2), rel=0.01)
+    assert v_traction > 1.3 * v_chrono
+
+
+def test_lockup_engages_in_top_gear_and_releases_below_its_speed():
+    w_rel = lockup_release_speed(P)
+    # below the release speed the converter multiplies more torque than direct drive
+    assert converter_output(w_rel, P)[1] == pytest.approx(engine_torque(w_rel, 1.0, P), rel=1e-6)
+    assert converter_output(0.8 * w_rel, P)[1] > engine_torque(0.8 * w_rel, 1.0, P)
+    assert converter_output(1.2 * w_rel, P)[1] < engine_torque(1.2 * w_rel, 1.0, P)
+    gb = 0.8 * 0.2
+    w_e = 2500 * RPM
+    pt = Powertrain(P, omega_e=w_e, gear=3, t_last_shift=-10.0)
+    wheels = np.full(4, 0.95 * w_e * gb)  # speed ratio 0.95 >= 0.9
+    torques = pt.step(0.0, 1e-3, 1.0, wheels)
+    assert pt.locked and pt.omega_e == pytest.approx(0.95 * w_e)
+    assert torques == pytest.approx(engine_torque(0.95 * w_e, 1.0, P) / (4 * gb))
+    pt.step(1e-3, 1e-3, 1.0, np.full(4, 0.9 * w_rel * gb))
+    assert not pt.locked
+    # not in a lower gear, not below the ratio, not when disabled
+    for params, gear, ratio in (
+        (P, 2, 0.95),
+        (P, 3, 0.85),
+        (replace(P, lockup_ratio=None), 3, 0.95),
+    ):
+        pt = Powertrain(params, omega_e=w_e, gear=gear, t_last_shift=-10.0)
+        pt.step(0.0, 1e-3, 1.0, np.full(4, ratio * w_e * params.gear_ratios[gear - 1] * 0.2))
+        assert not pt.locked
+
+
+def test_unknown_shift_strategy_is_rejected():
+    with pytest.raises(ValueError, match="shift_strategy"):
+        PowertrainParams.from_dict({"shift_strategy": "manual"})

@@ -3,7 +3,8 @@
 Protocol: the HMMWV starts at rest on a plane inclined by theta (gravity rotated, driving
 straight uphill along +x), the throttle ramps to full, and the vehicle accelerates until steady
 state: the least-squares slope of v(t) over the last ``steady_window`` seconds stays below
-``steady_threshold`` with no gear shift in the window. v_max is the mean speed over that window.
+``steady_threshold`` with no gear shift (or lock-up change) in the window. v_max is the mean
+speed over that window.
 A vehicle that is not gaining speed while its mean speed is below ``immobile_speed`` (or its
 mean slip above ``immobile_slip``) is immobilised and records v_max = 0 with the reason. A run
 reaching ``t_max`` without steady state records status ``timeout`` and v_max = NaN; a
@@ -55,6 +56,7 @@ from gspknn.vehicle.powertrain import (
     aero_drag,
     engine_torque,
     reflected_inertia,
+    shift_schedule,
     wheel_torque,
 )
 
@@ -181,7 +183,7 @@ def simulate(
     n_steps = round(st.t_max / dt)
     ts, vs, slips, sinks = [], [], [], []
     traj: list[tuple[float, ...]] = []
-    gear_seen, t_last_shift = pt.gear, -math.inf
+    state_seen, t_last_shift = pt.state, -math.inf
     status, reason = "timeout", f"no steady state within t_max = {st.t_max} s"
     steady_start = math.nan
     step = 0
@@ -197,9 +199,9 @@ def simulate(
             vx = float(rc[0] @ v[:3])
             throttle = throttle_of(t, vx)
             t_wheel = pt.step(t, dt, throttle, v[iv_w])
-            if pt.gear != gear_seen:
-                vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain))
-                gear_seen, t_last_shift = pt.gear, t
+            if pt.state != state_seen:  # a shift or a lock-up change: new driveline inertia
+                vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain, pt.locked))
+                state_seen, t_last_shift = pt.state, t
             tau[iv_s] = suspension_forces(q[iq_s], v[iv_s], vm)
             tau[iv_w] = t_wheel
             d = drag_k * v[0] * abs(v[0])
@@ -291,10 +293,10 @@ def simulate_vmax(
 ) -> RunRecord:
     """Maximum attainable speed of the HMMWV on one terrain: the single entry point.
 
-    ``terrain``: ``rigid`` (ignores c and phi) or ``bekker`` (Wong-Reece with Mohr-Coulomb
-    strength (c, phi) and the representative pressure-sinkage parameters of
-    ``BekkerSoil.from_c_phi``, overridable by ``pressure_sinkage``). ``settings`` and
-    ``vehicle`` may be dataclasses or JSON-like dicts.
+    ``terrain``: ``rigid`` (ignores c and phi) or ``bekker`` (Wong-Reece wheel with
+    Janosi-Hanamoto shear on the Mohr-Coulomb strength (c, phi), and Reece's pressure-sinkage
+    with the terrain's own cohesion, ``BekkerSoil.from_c_phi``, overridable by
+    ``pressure_sinkage``). ``settings`` and ``vehicle`` may be dataclasses or JSON-like dicts.
     """
     st = settings if isinstance(settings, CosimSettings) else CosimSettings.from_dict(settings)
     p = vehicle if isinstance(vehicle, HMMWVParams) else HMMWVParams.from_dict(vehicle or {})
@@ -318,41 +320,25 @@ class SteadyState:
     wheel_torque: float  # N m per wheel
     slip: tuple[float, ...]  # per wheel
     loads: tuple[float, ...]  # N per wheel
+    locked: bool = False  # torque-converter lock-up engaged
 
 
-def rigid_steady_state(
-    slope_deg: float,
-    vehicle: HMMWVParams | None = None,
-    rigid: RigidParams | None = None,
-    gear: int | None = None,
-    throttle: float = 1.0,
-) -> SteadyState:
-    """Steady speed from the force balance of the same powertrain and resistances.
+class _RigidBalance:
+    """Force, moment and wheel-speed balances of the vehicle on the rigid plane (one slope)."""
 
-    Unknowns (w_e, w_mean, v) solve
-      T_e(w_e) = T_in(w_e, w_t),  w_t = w_mean / (g b)                      (engine)
-      sum_i F_i = D(v) + m g sin(theta),  F_i = T_w / r_i - f N_i            (vehicle)
-      w_mean = mean_i v / (r_i (1 - s_i)),  s_i = tyre_slip(F_i, N_i)       (wheels)
-    with T_w = T_out / (4 g b), loaded radii r_i = R - N_i / k and the axle loads N_i from
-    the pitch-moment balance about the centre of mass (ground forces, rolling-resistance
-    moments, drag at the chassis COM height). If no solution has r = w_t/w_e < 1 the
-    converter is coupled (r = 1, T_out = T_in, |T_in| <= (w_e/K(1))^2) and (w_e, T_in, v)
-    solve the same balances. ``gear=None`` picks the gear the shift logic settles in
-    (``_settled_gear``).
-    """
-    p = vehicle or HMMWVParams()
-    rp = rigid or RigidParams()
-    pp = p.powertrain
-    if gear is None:
-        gear = _settled_gear(slope_deg, p, rp, throttle)
-    th = math.radians(slope_deg)
-    m, big_r, k = p.total_mass, p.tire_radius, rp.stiffness
-    xs = p.corner_positions()[:, 0]
-    mu_u = p.unsprung_mass
-    x_c = (p.chassis_mass * p.chassis_com[0] + mu_u * xs.sum()) / m
-    g_ratio, bevel = pp.gear_ratios[gear - 1], pp.bevel_ratio
+    def __init__(self, slope_deg: float, p: HMMWVParams, rp: RigidParams, throttle: float):
+        self.p, self.rp, self.pp, self.throttle = p, rp, p.powertrain, throttle
+        self.th = math.radians(slope_deg)
+        self.slope_deg = slope_deg
+        self.m = p.total_mass
+        self.xs = p.corner_positions()[:, 0]
+        mu_u = p.unsprung_mass
+        self.x_c = (p.chassis_mass * p.chassis_com[0] + mu_u * self.xs.sum()) / self.m
 
-    def loads(fx_sum: float, drag: float) -> tuple[np.ndarray, np.ndarray]:
+    def loads(self, fx_sum: float, drag: float) -> tuple[np.ndarray, np.ndarray]:
+        """Wheel loads and loaded radii r_i = R - N_i / k from the pitch-moment balance."""
+        p, rp, m, th = self.p, self.rp, self.m, self.th
+        big_r, k, mu_u, x_c = p.tire_radius, rp.stiffness, p.unsprung_mass, self.x_c
         nl = np.full(4, m * G0 * math.cos(th) / 4.0)
         for _ in range(4):  # fixed point on the loaded radii
             rl = big_r - nl / k
@@ -362,7 +348,7 @@ def rigid_steady_state(
             # moment about y at the COM: sum(-z_c F_i - (x_i - x_c) N_i - f N_i r_i)
             #   + (h_d - z_c)(-D) = 0 with N_f + N_r = W cos(theta) (two wheels per axle)
             w_n = m * G0 * math.cos(th)
-            xf, xr = xs[0], xs[2]
+            xf, xr = self.xs[0], self.xs[2]
             rf, rr = rl[0], rl[2]
             rhs = (
                 -z_c * fx_sum
@@ -371,15 +357,15 @@ def rigid_steady_state(
                 - rp.rolling_resistance * rr * w_n
             )
             n_f = rhs / ((xf - x_c) - (xr - x_c) + rp.rolling_resistance * (rf - rr))
-            n_axle = np.array([n_f, n_f, w_n - n_f, w_n - n_f]) / 2.0
-            nl = n_axle
+            nl = np.array([n_f, n_f, w_n - n_f, w_n - n_f]) / 2.0
         return nl, big_r - nl / k
 
-    def balance(t_w: float, v: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+    def force(self, t_w: float, v: float) -> tuple[float, float, np.ndarray, np.ndarray]:
         """Force residual (N) and mean wheel speed implied by wheel torque t_w at speed v."""
+        p, rp = self.p, self.rp
         drag = aero_drag(v, p.air_density, p.drag_coefficient, p.frontal_area)
-        fx_sum = drag + m * G0 * math.sin(th)
-        nl, rl = loads(fx_sum, drag)
+        fx_sum = drag + self.m * G0 * math.sin(self.th)
+        nl, rl = self.loads(fx_sum, drag)
         fx = t_w / rl - rp.rolling_resistance * nl
         fx_c = np.clip(fx, -0.999 * rp.friction * nl, 0.999 * rp.friction * nl)
         s = np.array(
@@ -387,57 +373,177 @@ def rigid_steady_state(
         )
         return float(fx.sum() - fx_sum), float(np.mean(v / (rl * (1.0 - s)))), fx, nl
 
-    def slipping(x: np.ndarray) -> np.ndarray:  # converter below coupling, r < 1
-        w_e, w_mean, v = x
-        t_w, t_in = wheel_torque(w_e, w_mean, gear, pp)
-        force, w_wheels, _, _ = balance(t_w, v)
-        return np.array([(engine_torque(w_e, throttle, pp) - t_in) / 100.0, force / 1000.0,
-                         w_mean - w_wheels])  # fmt: skip
+    def solve(self, gear: int, mode: str) -> tuple[float, float, float, float]:
+        """(w_e, w_mean, v, T_w) of the steady state in ``gear``; raises ``RuntimeError`` if none.
 
-    def coupled(x: np.ndarray) -> np.ndarray:  # converter locked at r = 1, T_out = T_in
-        w_e, t_in, v = x
-        force, w_wheels, _, _ = balance(t_in / (4.0 * g_ratio * bevel), v)
-        return np.array([(engine_torque(w_e, throttle, pp) - t_in) / 100.0, force / 1000.0,
-                         w_e * g_ratio * bevel - w_wheels])  # fmt: skip
+        mode ``converter``: T_e(w_e) = T_in(w_e, w_t), w_t = w_mean/(g b) <= w_e, T_w = T_out/(4gb);
+        ``locked``: w_e = w_t, T_w = T_e(w_e)/(4gb); ``coupled`` (no lock-up clutch, Chrono's
+        converter at r = 1): T_out = T_in with |T_in| <= (w_e/K(1))^2, the band in which
+        Chrono's converter chatters about coupling (its torque jumps from +(w/K(1))^2 to
+        -(w/K(1))^2 at r = 1), as the simulation does.
+        """
+        pp, big_r, thr = self.pp, self.p.tire_radius, self.throttle
+        gb = pp.gear_ratios[gear - 1] * pp.bevel_ratio
+        w_e0 = 2400.0 * RPM
+        if mode == "converter":
 
-    w_e0 = 2400.0 * RPM
-    w0 = 0.9 * w_e0 * g_ratio * bevel
-    sol, _, ier, msg = fsolve(slipping, [w_e0, w0, w0 * big_r], full_output=True)
-    ok = ier == 1 and np.max(np.abs(slipping(sol))) < 1e-6
-    if ok and sol[1] / (g_ratio * bevel) <= sol[0]:
-        w_e, w_mean, v = sol
-        t_w = wheel_torque(w_e, w_mean, gear, pp)[0]
-    else:
-        # Chrono's converter jumps from +(w/K(1))^2 to -(w/K(1))^2 at r = 1: a load inside that
-        # band is carried at r = 1 (the converter chatters about coupling, as in the simulation)
-        sol, _, ier, msg = fsolve(coupled, [w_e0, 50.0, w_e0 * g_ratio * bevel * big_r],
-                                  full_output=True)  # fmt: skip
-        cap = (sol[0] / _interp(1.0, pp.capacity_map)) ** 2
-        if ier != 1 or np.max(np.abs(coupled(sol))) > 1e-6 or abs(sol[1]) > cap:
-            raise RuntimeError(f"steady state not found (gear {gear}, slope {slope_deg}): {msg}")
+            def res(x: np.ndarray) -> np.ndarray:
+                w_e, w_mean, v = x
+                t_w, t_in = wheel_torque(w_e, w_mean, gear, pp)
+                force, w_wheels, _, _ = self.force(t_w, v)
+                return np.array([(engine_torque(w_e, thr, pp) - t_in) / 100.0, force / 1000.0,
+                                 w_mean - w_wheels])  # fmt: skip
+
+            x0 = [w_e0, 0.9 * w_e0 * gb, 0.9 * w_e0 * gb * big_r]
+        elif mode == "locked":
+
+            def res(x: np.ndarray) -> np.ndarray:
+                w_mean, v = x
+                t_w = engine_torque(w_mean / gb, thr, pp) / (4.0 * gb)
+                force, w_wheels, _, _ = self.force(t_w, v)
+                return np.array([force / 1000.0, w_mean - w_wheels])
+
+            x0 = [2550.0 * RPM * gb, 2550.0 * RPM * gb * big_r]
+        elif mode == "coupled":
+
+            def res(x: np.ndarray) -> np.ndarray:
+                w_e, t_in, v = x
+                force, w_wheels, _, _ = self.force(t_in / (4.0 * gb), v)
+                return np.array([(engine_torque(w_e, thr, pp) - t_in) / 100.0, force / 1000.0,
+                                 w_e * gb - w_wheels])  # fmt: skip
+
+            x0 = [w_e0, 50.0, w_e0 * gb * big_r]
+        else:
+            raise ValueError(f"unknown drive mode {mode!r}")
+        sol, _, ier, msg = fsolve(res, x0, full_output=True)
+        if ier != 1 or np.max(np.abs(res(sol))) > 1e-6:
+            where = f"gear {gear}, slope {self.slope_deg}"
+            raise RuntimeError(f"no {mode} steady state ({where}): {msg}")
+        if mode == "converter":
+            w_e, w_mean, v = sol
+            if w_mean / gb > w_e:
+                raise RuntimeError(f"converter would overrun (gear {gear}, slope {self.slope_deg})")
+            return float(w_e), float(w_mean), float(v), wheel_torque(w_e, w_mean, gear, pp)[0]
+        if mode == "locked":
+            w_mean, v = sol
+            w_e = w_mean / gb
+            return float(w_e), float(w_mean), float(v), engine_torque(w_e, thr, pp) / (4.0 * gb)
         w_e, t_in, v = sol
-        w_mean, t_w = w_e * g_ratio * bevel, t_in / (4.0 * g_ratio * bevel)
-    _, _, fx, nl = balance(t_w, v)
+        if abs(t_in) > (w_e / _interp(1.0, pp.capacity_map)) ** 2:
+            raise RuntimeError(f"no coupled steady state (gear {gear}, slope {self.slope_deg})")
+        return float(w_e), float(w_e * gb), float(v), float(t_in / (4.0 * gb))
+
+
+def rigid_steady_state(
+    slope_deg: float,
+    vehicle: HMMWVParams | None = None,
+    rigid: RigidParams | None = None,
+    gear: int | None = None,
+    throttle: float = 1.0,
+    locked: bool | None = None,
+) -> SteadyState:
+    """Steady speed from the force balance of the same powertrain and resistances.
+
+    Unknowns (w_e, w_mean, v) solve
+      T_e(w_e) = T_in(w_e, w_t),  w_t = w_mean / (g b)                      (engine)
+      sum_i F_i = D(v) + m g sin(theta),  F_i = T_w / r_i - f N_i            (vehicle)
+      w_mean = mean_i v / (r_i (1 - s_i)),  s_i = tyre_slip(F_i, N_i)       (wheels)
+    with T_w = T_out / (4 g b), loaded radii r_i = R - N_i / k and the axle loads N_i from
+    the pitch-moment balance about the centre of mass (ground forces, rolling-resistance
+    moments, drag at the chassis COM height). With the lock-up engaged w_e = w_t and
+    T_w = T_e(w_e) / (4 g b); without a lock-up clutch, a load below the converter's coupling
+    torque is carried at r = 1 (``_RigidBalance.solve``, mode ``coupled``). ``gear=None`` and
+    ``locked=None`` take the gear and clutch state the shift logic settles in
+    (``settled_drive``).
+    """
+    p = vehicle or HMMWVParams()
+    rp = rigid or RigidParams()
+    pp = p.powertrain
+    bal = _RigidBalance(slope_deg, p, rp, throttle)
+    if gear is None:
+        gear, l_set = settled_drive(slope_deg, p, rp, throttle)
+        locked = l_set if locked is None else locked
+    elif locked is None:
+        locked = _lockup_engaged(bal, gear)
+    if locked:
+        w_e, w_mean, v, t_w = bal.solve(gear, "locked")
+    else:
+        try:
+            w_e, w_mean, v, t_w = bal.solve(gear, "converter")
+        except RuntimeError:
+            w_e, w_mean, v, t_w = bal.solve(gear, "coupled")
+    _, _, fx, nl = bal.force(t_w, v)
     if np.any(np.abs(fx) >= 0.999 * rp.friction * nl):
         raise TractionLimitError(f"traction limit exceeded on slope {slope_deg} deg (gear {gear})")
     s = tuple(
         float(tyre_slip(f, n, rp.slip_stiffness, rp.friction)) for f, n in zip(fx, nl, strict=True)
     )
+    gb = pp.gear_ratios[gear - 1] * pp.bevel_ratio
     return SteadyState(
         speed=float(v),
         engine_rpm=float(w_e / RPM),
-        turbine_rpm=float(w_mean / (g_ratio * bevel) / RPM),
+        turbine_rpm=float(w_mean / gb / RPM),
         gear=gear,
         wheel_torque=float(t_w),
         slip=s,
         loads=tuple(float(x) for x in nl),
+        locked=bool(locked),
     )
 
 
-def _settled_gear(slope_deg: float, p: HMMWVParams, rp: RigidParams, throttle: float) -> int:
-    """Gear reached when upshifting from 1st: stay in gear g unless the vehicle still accelerates
-    with the turbine at the upshift speed (engine torque balanced at that turbine speed, no slip,
-    resistances f m g cos + m g sin + D)."""
+def settled_drive(
+    slope_deg: float,
+    vehicle: HMMWVParams | None = None,
+    rigid: RigidParams | None = None,
+    throttle: float = 1.0,
+) -> tuple[int, bool]:
+    """(gear, lock-up) the shift logic settles in when the vehicle launches from rest.
+
+    "traction" schedule: the vehicle stays in gear g if its converter steady state there turns
+    the driveshaft below g's upshift speed (``shift_schedule``); otherwise it reaches that speed
+    and upshifts (the thrust is continuous at the crossover, so it never drops back).
+    "chrono": ``_settled_gear_chrono``. In the top gear the lock-up engages if the converter
+    steady state reaches ``lockup_ratio`` (or the converter would run at coupling)."""
+    p = vehicle or HMMWVParams()
+    rp = rigid or RigidParams()
+    pp = p.powertrain
+    bal = _RigidBalance(slope_deg, p, rp, throttle)
+    if pp.shift_strategy == "chrono":
+        gear = _settled_gear_chrono(slope_deg, p, rp, throttle)
+    else:
+        up = shift_schedule(pp).up
+        gear = 1
+        while gear < pp.top_gear:
+            try:
+                _, w_mean, _, _ = bal.solve(gear, "converter")
+            except RuntimeError:  # the converter reaches coupling: past the upshift speed
+                gear += 1
+                continue
+            if w_mean / pp.bevel_ratio < up[gear - 1]:
+                break
+            gear += 1
+    return gear, _lockup_engaged(bal, gear)
+
+
+def _lockup_engaged(bal: _RigidBalance, gear: int) -> bool:
+    """Whether the lock-up engages in ``gear``: only in the top gear, once the converter's speed
+    ratio reaches ``lockup_ratio`` on the way to its steady state (the ratio rises with speed),
+    or if the converter would run at coupling."""
+    pp = bal.pp
+    if pp.lockup_ratio is None or gear != pp.top_gear:
+        return False
+    try:
+        w_e, w_mean, _, _ = bal.solve(gear, "converter")
+    except RuntimeError:
+        return True
+    gb = pp.gear_ratios[gear - 1] * pp.bevel_ratio
+    return w_mean / gb >= pp.lockup_ratio * w_e
+
+
+def _settled_gear_chrono(slope_deg: float, p: HMMWVParams, rp: RigidParams, throttle: float) -> int:
+    """Gear reached under Chrono's turbine-speed rule when upshifting from 1st: stay in gear g
+    unless the vehicle still accelerates with the turbine at the upshift speed (engine torque
+    balanced at that turbine speed, no slip, resistances f m g cos + m g sin + D)."""
     pp = p.powertrain
     th = math.radians(slope_deg)
     m = p.total_mass

@@ -15,8 +15,9 @@ kinematics and returns the force summed over the particle contacts, ``step`` adv
 particles with the wheel moving as a kinematic body and shifts the soil patch.
 
 Implemented here: ``RigidTerrain`` (plane with Coulomb-limited tyre force and rolling resistance)
-and ``BekkerWongTerrain`` (Bekker pressure-sinkage, Janosi-Hanamoto shear, Wong-Reece rigid-wheel
-integration over the contact angle).
+and ``BekkerWongTerrain`` (Bekker's or Reece's pressure-sinkage, Janosi-Hanamoto shear, Wong-Reece
+rigid-wheel integration over the contact angle). A terrain known only by (c, phi) gets Reece's
+law with its own cohesion (``BekkerSoil.from_c_phi``), so a stronger soil also sinks less.
 """
 
 from __future__ import annotations
@@ -115,22 +116,26 @@ def _frames(w: WheelKinematics) -> _Frames:
     h / |n_perp| from the centre (height h) to the ground along n_perp = n - (a.n) a."""
     a = w.axle
     ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
-    norm = np.sqrt(ax * ax + ay * ay)
-    ex = np.stack([ay / norm, -ax / norm, np.zeros_like(ax)], axis=1)
-    ey = np.stack([-ex[:, 1], ex[:, 0], np.zeros_like(ax)], axis=1)
-    n_perp = -az[:, None] * a
-    n_perp[:, 2] += 1.0
-    s = np.sqrt(1.0 - az * az)
+    inv = 1.0 / np.sqrt(ax * ax + ay * ay)
+    exx, exy = ay * inv, -ax * inv
+    ex = np.zeros((len(ax), 3))
+    ex[:, 0], ex[:, 1] = exx, exy
+    ey = np.zeros_like(ex)
+    ey[:, 0], ey[:, 1] = -exy, exx
+    inv_s = 1.0 / np.sqrt(1.0 - az * az)
+    down = (az * inv_s)[:, None] * a  # -n_perp / |n_perp|
+    down[:, 2] -= inv_s
     v = w.velocity
+    vx0, vy0 = v[:, 0], v[:, 1]
     om = w.angular_velocity
     return _Frames(
         ex=ex,
         ey=ey,
         axle=a,
-        lever=w.position[:, 2] / s,
-        down=-n_perp / s[:, None],
-        vx=v[:, 0] * ex[:, 0] + v[:, 1] * ex[:, 1],
-        vy=v[:, 0] * ey[:, 0] + v[:, 1] * ey[:, 1],
+        lever=w.position[:, 2] * inv_s,
+        down=down,
+        vx=vx0 * exx + vy0 * exy,
+        vy=exx * vy0 - exy * vx0,
         vn=v[:, 2],
         spin=om[:, 0] * ax + om[:, 1] * ay + om[:, 2] * az,
     )
@@ -253,13 +258,75 @@ class RigidTerrain:
 # --------------------------------------------------------------------------------------------
 
 
+#: Wong, Theory of Ground Vehicles, Table 2.3: clayey soil (Thailand, 38 % moisture), SI units.
+WONG_CLAYEY_SOIL: dict[str, float] = {
+    "n": 0.5,
+    "kc": 13.19e3,  # N/m^(n+1)
+    "kphi": 692.15e3,  # N/m^(n+2)
+    "cohesion": 4.14e3,  # Pa
+    "phi_deg": 13.0,
+    "shear_modulus": 0.006,  # m, Table 2.3's K = 6 mm
+}
+#: Width at which the Reece moduli are matched to Wong's clayey soil: the HMMWV tyre width (m),
+#: the only width at which the vehicle samples the law.
+REECE_MATCH_WIDTH = 0.254
+#: Bulk unit weight of the reference clayey soil, N/m^3 (assumed: 1.8 Mg/m^3, a wet clay). Only
+#: the product gamma k'phi is matched, so this choice does not change the reference soil.
+REECE_UNIT_WEIGHT = 1.8e3 * 9.81
+
+
+def reece_moduli(
+    n: float, kc: float, kphi: float, cohesion: float, width: float, unit_weight: float
+) -> tuple[float, float]:
+    """Dimensionless Reece moduli (k'c, k'phi) equivalent to a Bekker soil at plate width b.
+
+    Reece: k_R(b) = c k'c b^-n + gamma k'phi b^(1-n); Bekker: k_B(b) = kc/b + kphi. Matching
+    value and slope (d/db) at b gives, with A = c k'c and B = gamma k'phi, the linear system
+      A b^-n + B b^(1-n) = kc/b + kphi,   -n A b^(-n-1) + (1-n) B b^-n = -kc/b^2.
+    """
+    m = np.array(
+        [[width**-n, width ** (1.0 - n)], [-n * width ** (-n - 1.0), (1.0 - n) * width**-n]]
+    )
+    a, b = np.linalg.solve(m, np.array([kc / width + kphi, -kc / width**2]))
+    return float(a / cohesion), float(b / unit_weight)
+
+
+_KC_REECE, _KPHI_REECE = reece_moduli(
+    WONG_CLAYEY_SOIL["n"],
+    WONG_CLAYEY_SOIL["kc"],
+    WONG_CLAYEY_SOIL["kphi"],
+    WONG_CLAYEY_SOIL["cohesion"],
+    REECE_MATCH_WIDTH,
+    REECE_UNIT_WEIGHT,
+)
+
+#: Pressure-sinkage law of ``BekkerSoil.from_c_phi``: Reece's equation with the moduli of Wong's
+#: clayey soil (``reece_moduli`` at ``REECE_MATCH_WIDTH``: k'c = 51.6, k'phi = 36.0 with
+#: gamma = 17.7 kN/m^3), its n = 0.5 and K = 6 mm.
+REPRESENTATIVE_PRESSURE_SINKAGE: dict[str, float] = {
+    "n": WONG_CLAYEY_SOIL["n"],
+    "reece_kc": _KC_REECE,
+    "reece_kphi": _KPHI_REECE,
+    "unit_weight": REECE_UNIT_WEIGHT,
+    "shear_modulus": WONG_CLAYEY_SOIL["shear_modulus"],
+}
+_BEKKER_KEYS = {"n", "kc", "kphi", "shear_modulus"}
+_REECE_KEYS = {"n", "reece_kc", "reece_kphi", "unit_weight", "shear_modulus"}
+
+
 @dataclass(frozen=True)
 class BekkerSoil:
-    """Bekker-Wong soil: p = (kc/b + kphi) z^n; tau_max = c + sigma tan(phi); shear modulus K.
+    """Soil for the Wong-Reece wheel: pressure-sinkage p = k(b) z^n, shear strength
+    tau_max = c + sigma tan(phi) mobilised over the shear modulus K (Janosi-Hanamoto).
 
-    SI units: kc in N/m^(n+1), kphi in N/m^(n+2), c in Pa, K in m. Defaults: Wong's dry sand
-    (Theory of Ground Vehicles, Table 2.3): n = 1.1, kc = 0.99 kN/m^(n+1),
-    kphi = 1528.43 kN/m^(n+2), c = 1.04 kPa, phi = 28 deg, K = 1-2.5 cm (midpoint 1.75 cm).
+    k(b) is Bekker's kc/b + kphi, or, with ``reece_kc`` and ``reece_kphi`` set, Reece's
+    (c k'c + gamma b k'phi) / b^n (p = (c k'c + gamma b k'phi)(z/b)^n; Reece 1965, Proc. IMechE
+    180(2A); Wong, Theory of Ground Vehicles, ch. 2), in which the sinkage modulus grows with the
+    cohesion c of the same soil. SI units: kc in N/m^(n+1), kphi in N/m^(n+2), c in Pa, K in m,
+    gamma (``unit_weight``) in N/m^3; k'c, k'phi dimensionless (a Reece soil from
+    ``from_c_phi`` has kc = kphi = NaN; ``k`` is its modulus). Defaults: Wong's dry sand
+    (Table 2.3): n = 1.1, kc = 0.99 kN/m^(n+1), kphi = 1528.43 kN/m^(n+2), c = 1.04 kPa,
+    phi = 28 deg, K = 1-2.5 cm (midpoint 1.75 cm); Bekker's law.
     """
 
     n: float = 1.1
@@ -268,33 +335,54 @@ class BekkerSoil:
     cohesion: float = 1.04e3
     phi_deg: float = 28.0
     shear_modulus: float = 0.0175
+    reece_kc: float | None = None
+    reece_kphi: float | None = None
+    unit_weight: float = REECE_UNIT_WEIGHT
 
     @classmethod
     def from_c_phi(cls, c_kpa: float, phi_deg: float, **pressure_sinkage: float) -> BekkerSoil:
-        """Soil for a terrain given only (c, phi).
+        """Soil for a terrain given only its Mohr-Coulomb strength (c, phi).
 
-        (n, kc, kphi) and K are not functions of (c, phi): they are held at the representative
-        values ``REPRESENTATIVE_PRESSURE_SINKAGE`` (Wong's clayey soil, Table 2.3: n = 0.5,
-        kc = 13.19 kN/m^(n+1), kphi = 692.15 kN/m^(n+2), K = 6 mm), the Table 2.3 row whose
-        cohesion (4.14 kPa) is nearest the paper's soils (6.8-11.2 kPa, Table I); any of them
-        can be overridden through ``pressure_sinkage``. Sinkage and compaction resistance are
-        then the same on every sampled terrain and (c, phi) act through the Mohr-Coulomb shear
-        strength tau_max = c + sigma tan(phi), i.e. through traction.
+        Default: Reece's pressure-sinkage with the terrain's own cohesion and the dimensionless
+        moduli of one soil class, ``REPRESENTATIVE_PRESSURE_SINKAGE``: Wong's clayey soil
+        (Table 2.3; c = 4.14 kPa, the Table 2.3 cohesion nearest the paper's 6.8-11.2 kPa)
+        converted by ``reece_moduli``, so at c = 4.14 kPa it is that soil at the tyre width.
+        A stronger soil of the class sinks less: k(b) = (c k'c + gamma b k'phi) / b^n. Shear
+        uses the terrain's own c and phi (Janosi-Hanamoto).
+
+        Limits: Reece's k'c, k'phi are constants of a soil class (clayey soil here), so phi
+        acts through shear only; the class moduli are derived from one Table 2.3 soil, not
+        measured (Wong's Table 2.4 of Reece moduli was not available to check), and Table 2.3
+        itself shows no clear trend of (kc, kphi) with (c, phi) across soil classes.
+
+        Overrides (``pressure_sinkage``): n, shear_modulus, reece_kc, reece_kphi, unit_weight
+        (Reece), or kc and/or kphi for Bekker's law (the missing one from Wong's clayey soil).
         """
-        base = {**REPRESENTATIVE_PRESSURE_SINKAGE, **pressure_sinkage}
-        return cls(cohesion=c_kpa * 1e3, phi_deg=phi_deg, **base)
+        if pressure_sinkage.keys() & {"kc", "kphi"}:
+            bad = set(pressure_sinkage) - _BEKKER_KEYS
+            if bad:
+                raise ValueError(f"Bekker pressure-sinkage overrides cannot include {sorted(bad)}")
+            base = {k: WONG_CLAYEY_SOIL[k] for k in _BEKKER_KEYS}
+        else:
+            bad = set(pressure_sinkage) - _REECE_KEYS
+            if bad:
+                raise ValueError(f"unknown pressure-sinkage parameters {sorted(bad)}")
+            base = {**REPRESENTATIVE_PRESSURE_SINKAGE, "kc": math.nan, "kphi": math.nan}
+        return cls(cohesion=c_kpa * 1e3, phi_deg=phi_deg, **{**base, **pressure_sinkage})
+
+    @property
+    def reece(self) -> bool:
+        """Whether the pressure-sinkage law is Reece's (else Bekker's)."""
+        return self.reece_kc is not None or self.reece_kphi is not None
 
     def k(self, width: float) -> float:
-        return self.kc / width + self.kphi
-
-
-#: Wong, Theory of Ground Vehicles, Table 2.3, clayey soil (38 % moisture); K from its 6 mm.
-REPRESENTATIVE_PRESSURE_SINKAGE: dict[str, float] = {
-    "n": 0.5,
-    "kc": 13.19e3,
-    "kphi": 692.15e3,
-    "shear_modulus": 0.006,
-}
+        """Sinkage modulus k(b) of p = k(b) z^n for a contact of width b, N/m^(n+2)."""
+        if not self.reece:
+            return self.kc / width + self.kphi
+        if self.reece_kc is None or self.reece_kphi is None:
+            raise ValueError("Reece's law needs both reece_kc and reece_kphi")
+        frictional = self.unit_weight * width * self.reece_kphi
+        return (self.cohesion * self.reece_kc + frictional) / width**self.n
 
 
 @dataclass(frozen=True)
@@ -336,38 +424,57 @@ def wong_reece(
     j(theta) = r [(theta_1 - theta) - (1 - s)(sin theta_1 - sin theta)]  (shear displacement)
     tau = (c + sigma tan phi)(1 - exp(-|j|/K)) sign(j)                (Janosi-Hanamoto)
     W  = r b int(sigma cos + tau sin),  DP = r b int(tau cos - sigma sin),  T = r^2 b int(tau),
-    Rc = r b int(sigma sin) (compaction resistance), k = kc/b + kphi.
+    Rc = r b int(sigma sin) (compaction resistance), k = k(b) of the soil's law.
+    Gauss-Legendre with ``nodes`` points per region; every angle is theta_1 times a fraction
+    linear in q = theta_m/theta_1 (``_wong_reece_nodes``), which keeps the call cheap.
     Returns W (N), DP (N, on the wheel, forward), T (N m, resisting the spin), Rc, theta_1.
     """
-    z = np.clip(np.atleast_1d(np.asarray(sinkage, float)), 0.0, radius)
-    s = np.atleast_1d(np.asarray(slip, float)) * np.ones_like(z)
-    x, w = _gauss(nodes)
-    t1 = np.arccos(1.0 - z / radius)[:, None]
-    t2 = -rebound * t1
-    tm = np.clip(c1 + c2 * s, 0.0, 1.0)[:, None] * t1
-    # front region [tm, t1] and rear region [t2, tm]
-    hf, hr = 0.5 * (t1 - tm), 0.5 * (tm - t2)
-    th = np.concatenate([tm + hf * x, t2 + hr * x], axis=1)
-    wt = np.concatenate([hf * w, hr * w], axis=1)
-    span = np.maximum(tm - t2, 1e-12)
+    z = np.minimum(np.maximum(np.asarray(sinkage, float), 0.0), radius).reshape(-1)
+    s = np.asarray(slip, float) + np.zeros_like(z)
+    a_th, b_th, a_eq, b_eq, a_w, b_w = _wong_reece_nodes(nodes, rebound)
+    t1 = np.arccos(1.0 - z / radius)
+    q = np.minimum(np.maximum(c1 + c2 * s, 0.0), 1.0)[:, None]
+    t1c = t1[:, None]
+    th = t1c * (q * a_th + b_th)  # node angles, front region then rear region
+    th_eq = t1c * (q * a_eq + b_eq)  # equivalent front angle of each node (sigma)
+    wt = t1c * (q * a_w + b_w)  # quadrature weights
     c, sn = np.cos(th), np.sin(th)
-    ct1, st1 = np.cos(t1), np.sin(t1)
-    rear_eq = t1 - (th[:, nodes:] - t2) * ((t1 - tm) / span)  # equivalent front angle
-    cos_eq = np.concatenate([c[:, :nodes], np.cos(rear_eq)], axis=1)
-    kr = soil.k(width) * radius**soil.n
-    sigma = kr * np.maximum(cos_eq - ct1, 0.0) ** soil.n
-    j = radius * ((t1 - th) - (1.0 - s[:, None]) * (st1 - sn))
+    ct1, st1 = np.cos(t1c), np.sin(t1c)
+    sigma = (soil.k(width) * radius**soil.n) * np.maximum(np.cos(th_eq) - ct1, 0.0) ** soil.n
+    j = radius * ((t1c - th) - (1.0 - s[:, None]) * (st1 - sn))
     tau_max = soil.cohesion + sigma * math.tan(math.radians(soil.phi_deg))
     tau = tau_max * (1.0 - np.exp(-np.abs(j) / soil.shear_modulus)) * np.sign(j)
     rb = radius * width
     sw, tw = sigma * wt, tau * wt
+    ssn = (sw * sn).sum(1)
     return {
-        "W": rb * np.sum(sw * c + tw * sn, axis=1),
-        "DP": rb * np.sum(tw * c - sw * sn, axis=1),
-        "T": radius * rb * np.sum(tw, axis=1),
-        "Rc": rb * np.sum(sw * sn, axis=1),
-        "theta1": t1[:, 0],
+        "W": rb * ((sw * c).sum(1) + (tw * sn).sum(1)),
+        "DP": rb * ((tw * c).sum(1) - ssn),
+        "T": radius * rb * tw.sum(1),
+        "Rc": rb * ssn,
+        "theta1": t1,
     }
+
+
+@lru_cache(maxsize=8)
+def _wong_reece_nodes(nodes: int, rebound: float) -> tuple[np.ndarray, ...]:
+    """Node fractions for ``wong_reece``: with u = 1 - x/2 (x the Gauss-Legendre nodes on [0, 2])
+    and theta_2 = -rebound theta_1, the front nodes theta_m + (theta_1 - theta_m) x/2 are
+    theta_1 (q u + 1 - u), the rear nodes theta_2 + (theta_m - theta_2) x/2 are
+    theta_1 (q (1 - u) - rebound u); a rear node's equivalent front angle
+    theta_1 - (theta - theta_2)(theta_1 - theta_m)/(theta_m - theta_2) is theta_1 (q (1 - u) + u)
+    (no division: a zero-length rear region is harmless), and the weights are
+    theta_1 (1 - q) w/2 (front), theta_1 (q + rebound) w/2 (rear). Returns the (a, b) of each
+    fraction a q + b for (angle, equivalent angle, weight)."""
+    x, w = _gauss(nodes)
+    u = 1.0 - 0.5 * x
+    a_th = np.concatenate([u, 1.0 - u])
+    b_th = np.concatenate([1.0 - u, -rebound * u])
+    a_eq = np.concatenate([u, 1.0 - u])
+    b_eq = np.concatenate([1.0 - u, u])
+    a_w = np.concatenate([-0.5 * w, 0.5 * w])
+    b_w = np.concatenate([0.5 * w, rebound * 0.5 * w])
+    return a_th, b_th, a_eq, b_eq, a_w, b_w
 
 
 @lru_cache(maxsize=8)
@@ -385,7 +492,8 @@ def bekker_normal(
     The Wong-Reece integrals with theta_m = 0 (c1 = c2 = 0) and tau = 0; returns the vertical
     load W and the compaction resistance Rc = b k z^(n+1)/(n+1).
     """
-    bare = BekkerSoil(soil.n, soil.kc, soil.kphi, 0.0, 0.0, soil.shear_modulus)
+    # the same normal stress k(b) z^n as a plain Bekker law at this width, without shear
+    bare = BekkerSoil(soil.n, 0.0, soil.k(width), 0.0, 0.0, soil.shear_modulus)
     r = wong_reece(np.array([sinkage]), np.array([0.0]), radius, width, bare, 0.0, 0.0, 0.0, nodes)
     return float(r["W"][0]), float(r["Rc"][0])
 
@@ -421,6 +529,7 @@ class BekkerWongTerrain:
             n_wheels, self.params.relaxation_length, self.params.speed_floor
         )
         self._tan_phi = float(np.tan(np.radians(self.soil.phi_deg)))
+        self._cb = self.soil.cohesion * geometry.width  # c b, lateral cohesive force per length
 
     def loads(self, sinkage: np.ndarray, slip: np.ndarray) -> dict[str, np.ndarray]:
         p, g = self.params, self.geometry
@@ -435,22 +544,20 @@ class BekkerWongTerrain:
         return r - z
 
     def contact(self, wheels: WheelKinematics) -> WheelWrench:
-        p, r, b = self.params, self.geometry.radius, self.geometry.width
+        p, r = self.params, self.geometry.radius
         f = _frames(wheels)
         z = np.maximum(r - f.lever, 0.0)
         s_kin = kinematic_slip(f.spin, r, f.vx, p.speed_floor)
         a_kin = f.vy / np.maximum(np.abs(f.vx), p.speed_floor)
         self.relax.set_target(s_kin, a_kin, f.vx)
-        out = self.loads(z, self.relax.s)
-        touching = z > 0.0
-        load = np.where(touching, np.maximum(out["W"] - p.damping * f.vn, 0.0), 0.0)
-        dp = np.where(touching, out["DP"], 0.0)
-        shear_t = np.where(touching, out["T"], 0.0)
+        out = self.loads(z, self.relax.s)  # all zero for a wheel off the ground (z = 0)
+        load = np.where(z > 0.0, np.maximum(out["W"] - p.damping * f.vn, 0.0), 0.0)
         length = r * np.sin(out["theta1"])
-        fy_max = self.soil.cohesion * b * length + load * self._tan_phi
+        fy_max = self._cb * length + load * self._tan_phi
         fy = -fy_max * np.tanh(length * self.relax.alpha / self.soil.shear_modulus)
-        force = dp[:, None] * f.ex + fy[:, None] * f.ey + load[:, None] * NORMAL
-        torque = -shear_t[:, None] * f.axle
+        force = out["DP"][:, None] * f.ex + fy[:, None] * f.ey
+        force[:, 2] += load
+        torque = -out["T"][:, None] * f.axle
         return WheelWrench(force, torque, load, z, self.relax.s.copy())
 
     def step(self, dt: float) -> None:
@@ -467,7 +574,7 @@ def make_terrain(
     pressure_sinkage: dict[str, float] | None = None,
 ) -> Terrain:
     """Terrain factory: ``rigid`` ignores (c, phi); ``bekker`` uses ``BekkerSoil.from_c_phi``
-    (``pressure_sinkage`` overrides n, kc, kphi, shear_modulus)."""
+    (``pressure_sinkage``: its overrides, Reece's or Bekker's)."""
     if kind == "rigid":
         return RigidTerrain(geometry, params, n_wheels)  # type: ignore[arg-type]
     if kind == "bekker":

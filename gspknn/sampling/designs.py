@@ -19,7 +19,7 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy.stats import qmc
 
-from gspknn.config import content_hash
+from gspknn.config import SIMULATOR_VERSION, content_hash
 from gspknn.sampling.gaussian import (
     apportion,
     fit_soil_gaussians,
@@ -54,7 +54,8 @@ def design_names(sampling: dict[str, Any]) -> list[str]:
 
 
 def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[str, Any]) -> str:
-    """Stable content id of a terrain: hash of (c, phi, slope) and the simulator settings.
+    """Stable content id of a terrain: hash of (c, phi, slope), the simulator settings and
+    :data:`gspknn.config.SIMULATOR_VERSION` (the version of the models that simulate it).
 
     Parameters are rounded to 10 significant digits first, so an id does not hinge on the
     last bit of a float.
@@ -63,7 +64,8 @@ def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[s
         k: float(f"{v:.10g}")
         for k, v in (("c_kpa", c_kpa), ("phi_deg", phi_deg), ("slope_deg", slope_deg))
     }
-    return "t" + content_hash({"physics": physics, "simulator": simulator})
+    key = {"physics": physics, "simulator": simulator, "version": SIMULATOR_VERSION}
+    return "t" + content_hash(key)
 
 
 def _rng(seed: int, stream: str) -> np.random.Generator:

@@ -1,4 +1,5 @@
-"""HMMWV powertrain: engine map, torque converter, automatic gearbox, 4WD driveline, drag, throttle.
+"""HMMWV powertrain: engine map, torque converter with lock-up, automatic gearbox, 4WD driveline,
+drag, throttle.
 
 The model follows Project Chrono's "Shafts" HMMWV powertrain (projectchrono/chrono,
 src/chrono_models/vehicle/hmmwv/powertrain/HMMWV_EngineShafts.cpp,
@@ -7,10 +8,31 @@ lumped equations:
 
 - engine:     J_e dw_e/dt = throttle * T_map(w_e) + T_loss(w_e) - T_in
 - converter:  T_in = (w_e / K(r))^2,  T_out = TR(r) T_in,  r = w_t / w_e   (ChShaftsTorqueConverter)
+- lock-up:    w_e = w_t,  T_out = T_in = T_e(w_e)   (clutch engaged; engine inertia on the wheels)
 - gearbox:    w_t = w_ds / g_k,  T_ds = T_out / g_k        (g_k = output/input speed ratio)
 - driveline:  w_ds = mean(w_wheel) / b,  T_wheel = T_ds / (4 b)   (open differentials, bevel b)
 
-Gear shifts use Chrono's fixed-latency state machine on the turbine ("in-gear shaft") speed.
+Gear selection. Chrono's own rule (``shift_strategy="chrono"``, ChAutomaticTransmissionShafts::
+Synchronize) upshifts when the turbine ("in-gear shaft") passes 2500 rpm and downshifts below
+1200 rpm. Chrono's converter is loose (it stalls at ~2530 rpm engine speed), so under load the
+turbine never reaches 2500 rpm and the vehicle stays in 1st gear while 2nd would pull harder.
+The default ``"traction"`` strategy is a speed-based schedule on the output (driveshaft) speed,
+as automatic transmissions shift: each full-throttle upshift point is where the quasi-steady
+tractive-effort curves of adjacent gears (engine map + converter maps, ``tractive_torque``)
+intersect, the traction-optimal shift point, so an upshift never lowers the available thrust;
+downshift points sit ``downshift_hysteresis`` below the upshift speeds, and Chrono's
+1 s latency is the minimum time in gear. With these points a constant load cannot make the
+gearbox hunt: a vehicle that reaches an upshift speed has more thrust than load there, and keeps
+it in the next gear (equal thrust at the crossover). Both strategies use only Chrono's maps and
+ratios; the crossover speeds are computed from them (``shift_schedule``).
+
+Lock-up clutch (not in Chrono's HMMWV model; assumed, ``lockup_ratio=None`` disables it): in the
+top gear, once the converter speed ratio reaches ``lockup_ratio`` (0.9, where Chrono's
+capacity-factor map enters its coupling range and TR is within 6 % of 1) the clutch locks the
+turbine to the engine; it releases on a shift or when the turbine falls below the speed at which
+the converter's full-throttle output torque exceeds the engine's own (``lockup_release_speed``).
+Locking in the top gear only means a locked gear never meets an upshift.
+
 The driveline shaft inertias are reflected to the wheels (``reflected_inertia``), exact when the
 four wheels turn at one speed; Chrono's 100 N m differential locking limit is neglected.
 """
@@ -27,10 +49,12 @@ from scipy.optimize import brentq
 
 RPM = np.pi / 30.0  # rad/s per rpm
 
+SHIFT_STRATEGIES = ("traction", "chrono")
+
 
 @dataclass(frozen=True)
 class PowertrainParams:
-    """Chrono HMMWV shafts-powertrain data (maps as (x, y) point tuples)."""
+    """Chrono HMMWV shafts-powertrain data (maps as (x, y) point tuples) and the shift logic."""
 
     # HMMWV_EngineShafts.cpp: full-throttle torque map, (rpm, N m); 153 kW peak near 2000 rpm.
     torque_map: tuple[tuple[float, float], ...] = (
@@ -48,9 +72,9 @@ class PowertrainParams:
     idle_rpm: float = 800.0  # initial engine speed, rpm (first point of the torque map)
     # HMMWV_AutomaticTransmissionShafts.cpp
     gear_ratios: tuple[float, ...] = (0.2, 0.4, 0.8)  # output/input speed, 1st..3rd
-    upshift_rpm: float = 2500.0  # turbine (in-gear shaft) speed
-    downshift_rpm: float = 1200.0
-    shift_latency: float = 1.0  # s, SetGearShiftLatency(1.0)
+    upshift_rpm: float = 2500.0  # turbine (in-gear shaft) speed, "chrono" strategy
+    downshift_rpm: float = 1200.0  # "chrono" strategy
+    shift_latency: float = 1.0  # s, SetGearShiftLatency(1.0): minimum time in gear
     capacity_map: tuple[tuple[float, float], ...] = (
         (0.0, 15), (0.25, 15), (0.50, 15), (0.75, 16), (0.90, 18), (1.00, 35),
     )  # fmt: skip  # K(r), rad/s / sqrt(N m)
@@ -63,6 +87,10 @@ class PowertrainParams:
     # transmission driveshaft 0.5 + driveline driveshaft 0.5 + front 0.5 + rear shaft 0.5, kg m^2
     shaft_inertias: tuple[float, ...] = (0.5, 0.5)  # at driveshaft speed
     axle_shaft_inertias: tuple[float, ...] = (0.5, 0.5)  # front, rear shafts (at w_axle / b)
+    # Shift logic (module docstring): "traction" (speed schedule) or "chrono" (turbine rpm).
+    shift_strategy: str = "traction"
+    downshift_hysteresis: float = 0.2  # downshift at (1 - h) x the upshift speed (assumed)
+    lockup_ratio: float | None = 0.9  # top-gear lock-up at this speed ratio (assumed); None: off
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PowertrainParams:
@@ -72,7 +100,14 @@ class PowertrainParams:
         if bad:
             raise TypeError(f"unknown powertrain parameters: {sorted(bad)}")
         conv = {k: _tuplify(v) for k, v in d.items()}
-        return replace(cls(), **conv)
+        out = replace(cls(), **conv)
+        if out.shift_strategy not in SHIFT_STRATEGIES:
+            raise ValueError(f"shift_strategy must be one of {SHIFT_STRATEGIES}")
+        return out
+
+    @property
+    def top_gear(self) -> int:
+        return len(self.gear_ratios)
 
 
 def _tuplify(v: Any) -> Any:
@@ -125,6 +160,74 @@ def converter_torques(
     return t_in, _interp(r, p.torque_ratio_map) * t_in
 
 
+def converter_output(
+    omega_turbine: float, p: PowertrainParams, throttle: float = 1.0
+) -> tuple[float, float]:
+    """Quasi-steady engine + converter at a turbine speed: (w_e, T_out).
+
+    w_e solves T_e(w_e) = T_in(w_e, w_t) on w_t < w_e < w_max (the end of the torque map);
+    T_out = TR T_in. Where the engine cannot drive the turbine (T_e(w_t) <= T_in(w_t, w_t),
+    the fade near 2600 rpm), T_out = 0 and w_e = w_t.
+    """
+    w_max = p.torque_map[-1][0] * RPM
+    lo = max(omega_turbine, 0.0) * (1.0 + 1e-9) + 1e-9
+
+    def balance(w_e: float) -> float:
+        return engine_torque(w_e, throttle, p) - converter_torques(w_e, omega_turbine, p)[0]
+
+    if lo >= w_max or balance(lo) <= 0.0:
+        return omega_turbine, 0.0
+    w_e = brentq(balance, lo, w_max, xtol=1e-10)
+    return w_e, converter_torques(w_e, omega_turbine, p)[1]
+
+
+def tractive_torque(
+    omega_ds: float, gear: int, p: PowertrainParams, throttle: float = 1.0
+) -> float:
+    """Quasi-steady driveshaft torque in ``gear`` at driveshaft speed w_ds through the converter:
+    T_ds = T_out(w_ds / g) / g (N m); times 1/(b r) it is the tractive effort."""
+    g = p.gear_ratios[gear - 1]
+    return converter_output(omega_ds / g, p, throttle)[1] / g
+
+
+@dataclass(frozen=True)
+class ShiftSchedule:
+    """Full-throttle shift points on the driveshaft speed (rad/s): ``up[k-1]`` upshifts gear k to
+    k + 1, ``down[k-1]`` downshifts gear k + 1 to k."""
+
+    up: tuple[float, ...]
+    down: tuple[float, ...]
+
+
+@lru_cache(maxsize=16)
+def shift_schedule(p: PowertrainParams) -> ShiftSchedule:
+    """Traction-optimal schedule: the upshift k -> k+1 is at the driveshaft speed where
+    T_ds,k(w) = T_ds,k+1(w) (``tractive_torque``, full throttle); the downshift is at
+    (1 - downshift_hysteresis) of it. T_ds,k - T_ds,k+1 > 0 at standstill (more reduction) and
+    < 0 where gear k fades out, so the root is bracketed."""
+    up = []
+    for k in range(1, p.top_gear):
+        g = p.gear_ratios[k - 1]
+        w_fade = p.torque_map[-1][0] * RPM * g  # gear k's turbine at the end of the map
+
+        def gap(w: float, k: int = k) -> float:
+            return tractive_torque(w, k, p) - tractive_torque(w, k + 1, p)
+
+        up.append(brentq(gap, 1e-6 * w_fade, w_fade, xtol=1e-8))
+    down = tuple((1.0 - p.downshift_hysteresis) * w for w in up)
+    return ShiftSchedule(tuple(up), down)
+
+
+def scheduled_gear(gear: int, omega_ds: float, p: PowertrainParams) -> int:
+    """Gear after one decision of the "traction" schedule at driveshaft speed w_ds (1-based)."""
+    s = shift_schedule(p)
+    if gear < p.top_gear and omega_ds >= s.up[gear - 1]:
+        return gear + 1
+    if gear > 1 and omega_ds < s.down[gear - 2]:
+        return gear - 1
+    return gear
+
+
 def next_gear(gear: int, omega_turbine: float, p: PowertrainParams) -> int:
     """Chrono's automatic shift rule on the turbine speed (gear is 1-based)."""
     if omega_turbine > p.upshift_rpm * RPM and gear < len(p.gear_ratios):
@@ -134,14 +237,24 @@ def next_gear(gear: int, omega_turbine: float, p: PowertrainParams) -> int:
     return gear
 
 
-def reflected_inertia(gear: int, p: PowertrainParams) -> float:
+@lru_cache(maxsize=16)
+def lockup_release_speed(p: PowertrainParams) -> float:
+    """Turbine speed (rad/s) below which the converter's full-throttle output torque beats direct
+    drive: T_out(w) = T_e(w) (``converter_output``); the lock-up releases below it."""
+    w_peak = max(p.torque_map, key=lambda xy: xy[1])[0] * RPM
+    return brentq(lambda w: converter_output(w, p)[1] - engine_torque(w, 1.0, p), 1e-3, w_peak)
+
+
+def reflected_inertia(gear: int, p: PowertrainParams, locked: bool = False) -> float:
     """Driveline inertia seen by each of the four wheels in ``gear``, kg m^2.
 
     J = [J_ingear / (g b)^2 + sum(J_driveshaft) / b^2 + sum(J_axle_shaft) / b^2] / 4,
-    from the kinetic energy when all wheels turn at one speed.
+    from the kinetic energy when all wheels turn at one speed; with the lock-up engaged the
+    engine turns with the turbine and adds J_e / (g b)^2 / 4.
     """
     g, b = p.gear_ratios[gear - 1], p.bevel_ratio
-    total = p.ingear_inertia / (g * b) ** 2 + sum(p.shaft_inertias) / b**2
+    turbine_side = p.ingear_inertia + (p.engine_inertia if locked else 0.0)
+    total = turbine_side / (g * b) ** 2 + sum(p.shaft_inertias) / b**2
     total += sum(p.axle_shaft_inertias) / b**2
     return total / 4.0
 
@@ -156,39 +269,78 @@ def wheel_torque(omega_e: float, omega_wheel_mean: float, gear: int, p: Powertra
 
 @dataclass
 class Powertrain:
-    """Stateful engine + gearbox; ``step`` returns the four wheel torques."""
+    """Stateful engine + gearbox + lock-up clutch; ``step`` returns the four wheel torques."""
 
     p: PowertrainParams = field(default_factory=PowertrainParams)
     omega_e: float = 0.0
     gear: int = 1
     t_last_shift: float = 0.0
+    locked: bool = False
 
     def __post_init__(self) -> None:
         if self.omega_e == 0.0:
             self.omega_e = self.p.idle_rpm * RPM
+        if self.p.shift_strategy not in SHIFT_STRATEGIES:
+            raise ValueError(f"shift_strategy must be one of {SHIFT_STRATEGIES}")
+        self._release = lockup_release_speed(self.p) if self.p.lockup_ratio is not None else 0.0
 
     @property
     def engine_rpm(self) -> float:
         return self.omega_e / RPM
 
+    @property
+    def state(self) -> tuple[int, bool]:
+        """(gear, lock-up engaged): what sets the reflected inertia."""
+        return self.gear, self.locked
+
     def turbine_speed(self, wheel_speeds: np.ndarray) -> float:
         g, b = self.p.gear_ratios[self.gear - 1], self.p.bevel_ratio
         return float(np.mean(wheel_speeds)) / (g * b)
 
+    def _select_gear(self, t: float, w_mean: float) -> None:
+        """Shift decision (Chrono ChAutomaticTransmissionShafts::Synchronize order: before the
+        torques), at most one shift per ``shift_latency``; a shift releases the lock-up."""
+        p = self.p
+        if t - self.t_last_shift < p.shift_latency:
+            return
+        if p.shift_strategy == "traction":
+            new = scheduled_gear(self.gear, w_mean / p.bevel_ratio, p)
+        else:
+            g = p.gear_ratios[self.gear - 1]
+            new = next_gear(self.gear, w_mean / (g * p.bevel_ratio), p)
+        if new != self.gear:
+            self.gear, self.t_last_shift, self.locked = new, t, False
+
     def step(self, t: float, dt: float, throttle: float, wheel_speeds: np.ndarray) -> np.ndarray:
         """Wheel torques at time t, then advance the engine speed (explicit Euler).
 
-        The shift state machine runs first (Chrono ChAutomaticTransmissionShafts::Synchronize).
+        Locked: w_e = w_t and T_w = T_e(w_t) / (4 g b), the engine inertia being on the wheels
+        (``reflected_inertia(locked=True)``). The clutch engages at once: the engine speed is set
+        to the turbine speed, its excess kinetic energy lost in the clutch (steady states do not
+        depend on it).
         """
+        p = self.p
         w_mean = float(wheel_speeds.sum()) / len(wheel_speeds)
-        if t - self.t_last_shift >= self.p.shift_latency:
-            g = self.p.gear_ratios[self.gear - 1]
-            new = next_gear(self.gear, w_mean / (g * self.p.bevel_ratio), self.p)
-            if new != self.gear:
-                self.gear, self.t_last_shift = new, t
-        t_w, t_in = wheel_torque(self.omega_e, w_mean, self.gear, self.p)
-        t_e = engine_torque(self.omega_e, throttle, self.p)
-        self.omega_e += dt * (t_e - t_in) / self.p.engine_inertia
+        self._select_gear(t, w_mean)
+        g, b = p.gear_ratios[self.gear - 1], p.bevel_ratio
+        w_t = w_mean / (g * b)
+        if p.lockup_ratio is not None:
+            if self.locked and w_t < self._release:
+                self.locked = False
+            elif (
+                not self.locked
+                and self.gear == p.top_gear
+                and t - self.t_last_shift >= p.shift_latency
+                and w_t >= max(p.lockup_ratio * self.omega_e, self._release)
+            ):
+                self.locked = True
+        if self.locked:
+            self.omega_e = w_t
+            t_w = engine_torque(w_t, throttle, p) / (4.0 * g * b)
+            return np.full(len(wheel_speeds), t_w)
+        t_w, t_in = wheel_torque(self.omega_e, w_mean, self.gear, p)
+        t_e = engine_torque(self.omega_e, throttle, p)
+        self.omega_e += dt * (t_e - t_in) / p.engine_inertia
         return np.full(len(wheel_speeds), t_w)
 
 
