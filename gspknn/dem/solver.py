@@ -1,0 +1,1069 @@
+"""DEM solver: Verlet neighbour lists over a ``wp.HashGrid``, symplectic Euler integration,
+rigid bodies with prescribed (or load-controlled) motion, the time-step criterion and the
+blow-up guard.
+
+One ``step()`` runs ``substeps`` x (contact forces, particle integration, body update) and then
+the guard. The Verlet list (with its skin) is rebuilt before a step, from a fresh hash grid and
+outside any graph, whenever the guard found a particle or body that has used ``rebuild_fraction``
+of its skin budget. On CUDA the substep loop is captured into CUDA graphs (the neighbour list
+and its histories are ping-pong buffers, one graph per buffer); on CPU the same pre-recorded
+launches run directly.
+
+Time step (stated criterion). For the stiffest pair mode of the smallest particle,
+
+    dt_crit = C_CRIT * sqrt(m_min / k_eff) * (sqrt(1 + zeta^2) - zeta),   C_CRIT = 0.5,
+    k_eff = max(kn, 3.5 ks, 1.4 mu_r^2 kn),
+
+where 3.5 = 1 + r^2 m / I couples the tangential spring with rotation (I = 2/5 m r^2), the last
+term is the rolling spring, and zeta is the largest pair damping ratio,
+zeta_n = bn / (2 sqrt(kn m_min / 2)), zeta_t = bs / (2 sqrt(ks m_min / 7)). A free pair is stable
+up to C = sqrt(2); collective modes of a dense packing are stiffer: a loaded dense shear sample
+(100 kPa, kn 2e6-1e7) ran at C = 1.0 and blew up at C = 1.4, so C_CRIT = 0.5 keeps a factor of
+two. An explicitly requested dt above dt_crit raises ValueError; the default dt is
+``dt_fraction`` (0.5) x dt_crit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+import warp as wp
+
+from .contact import (
+    ADHESION_RANGE,
+    BODY_BOX,
+    BODY_CYLINDER,
+    BODY_PLANE,
+    ROLLING_DAMPING_RATIO,
+    Material,
+    body_closest,
+    contact_forces,
+)
+from .params import MicroParams, validate_radii_density
+
+wp.set_module_options({"enable_backward": False})
+
+C_CRIT = 0.5
+"""Safety constant of the critical time step (see the module docstring)."""
+
+BODY_KINDS = {"plane": int(BODY_PLANE), "box": int(BODY_BOX), "cylinder": int(BODY_CYLINDER)}
+
+# guard flags (int slots) and values (float slots)
+_FLAG_NONFINITE, _FLAG_SPEED, _FLAG_SKIN, _FLAG_OVERFLOW, _FLAG_REBUILD = 0, 1, 2, 3, 4
+_VAL_SPEED, _VAL_DISP, _VAL_COUNT = 0, 1, 2
+
+
+class DemError(RuntimeError):
+    """Base class of the DEM engine's run-time errors."""
+
+
+class SimulationUnstable(DemError):
+    """The simulation blew up; ``cause`` names why (non-finite state, speed, kinetic energy,
+    neighbour skin). No result of such a run may be used."""
+
+    def __init__(self, cause: str, message: str):
+        super().__init__(f"DEM simulation unstable ({cause}): {message}")
+        self.cause = cause
+
+
+class NeighbourCapacityError(DemError):
+    """A particle has more neighbours than the fixed slot capacity."""
+
+
+def resolve_device(device: str | None = "auto") -> str:
+    """``"auto"`` (or None) picks ``cuda:0`` when a CUDA device is present, else ``cpu``."""
+    if device is None or device == "auto":
+        return "cuda:0" if wp.get_cuda_device_count() > 0 else "cpu"
+    return str(wp.get_device(device))
+
+
+def particle_masses(radii: np.ndarray, density: float) -> np.ndarray:
+    """m = 4/3 pi r^3 rho."""
+    return 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=np.float64) ** 3 * density
+
+
+def critical_time_step(micro: MicroParams, m_min: float) -> float:
+    """dt_crit = C_CRIT sqrt(m_min / k_eff) (sqrt(1 + zeta^2) - zeta) (module docstring)."""
+    if not m_min > 0.0:
+        raise ValueError(f"smallest particle mass must be positive, got {m_min}")
+    k_eff = max(micro.kn, 3.5 * micro.ks, 1.4 * micro.mu_r**2 * micro.kn)
+    zeta_n = micro.bn / (2.0 * math.sqrt(micro.kn * m_min / 2.0))
+    zeta_t = micro.bs / (2.0 * math.sqrt(micro.ks * m_min / 7.0))
+    zeta = max(zeta_n, zeta_t)
+    return C_CRIT * math.sqrt(m_min / k_eff) * (math.sqrt(1.0 + zeta * zeta) - zeta)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Numerical settings of a DEM run (JSON-friendly)."""
+
+    dt: float | None = None  # s; None: dt_fraction * dt_crit
+    dt_fraction: float = 0.5  # fraction of dt_crit used when dt is None
+    substeps: int = 10  # substeps per step (one graph launch, one guard check)
+    skin: float = 0.4  # Verlet skin, fraction of the mean radius
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s^2
+    max_speed: float = 20.0  # m/s; faster particles stop the run
+    max_kinetic_energy: float | None = None  # J; None: 0.5 M_total (max_speed / 4)^2
+    neighbour_capacity: int | None = None  # slots per particle; None: 16 (half) or 32 (full)
+    neighbour_list: str = "auto"  # "full" | "half" | "auto" (full on CUDA, half on CPU)
+    rebuild_fraction: float = 0.5  # rebuild once a particle used this share of its skin budget
+
+    def __post_init__(self) -> None:
+        if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise ValueError(f"time step must be positive, got {self.dt}")
+        if not 0.0 < self.dt_fraction <= 1.0:
+            raise ValueError(f"dt_fraction must lie in (0, 1], got {self.dt_fraction}")
+        if self.substeps < 1 or (
+            self.neighbour_capacity is not None and self.neighbour_capacity < 1
+        ):
+            raise ValueError("substeps and neighbour_capacity must be >= 1")
+        if not 0.0 < self.rebuild_fraction <= 1.0:
+            raise ValueError(f"rebuild_fraction must lie in (0, 1], got {self.rebuild_fraction}")
+        if not self.skin > 0.0:
+            raise ValueError(f"skin must be positive, got {self.skin}")
+        if not self.max_speed > 0.0:
+            raise ValueError(f"max_speed must be positive, got {self.max_speed}")
+        if len(self.gravity) != 3:
+            raise ValueError("gravity must have three components")
+        if self.neighbour_list not in ("auto", "full", "half"):
+            raise ValueError(f"neighbour_list must be auto, full or half: {self.neighbour_list!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["gravity"] = list(self.gravity)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SolverSettings:
+        d = dict(d)
+        if "gravity" in d:
+            d["gravity"] = tuple(float(g) for g in d["gravity"])
+        return cls(**d)
+
+
+@dataclass
+class Body:
+    """A rigid body with prescribed motion, optionally load-controlled along one axis.
+
+    kind: ``plane`` (solid below its local z = 0 plane), ``box`` (``size`` = half extents) or
+    ``cylinder`` (axis along local y, ``size`` = (radius, half width, -)). ``rotation`` is a
+    quaternion (x, y, z, w). ``mu`` / ``mu_r`` None use the particle values; ``adhesive`` lets the
+    particle cohesion act on this body. With ``mass > 0`` the body is free along ``load_axis``:
+    m dv/dt = F_contact . axis + load - damping v (implicit in the damping), all other motion
+    prescribed. The measured contact force and torque (about ``position``) are the reactions of
+    the particles on the body.
+    """
+
+    kind: str
+    position: Sequence[float] = (0.0, 0.0, 0.0)
+    size: Sequence[float] = (0.0, 0.0, 0.0)
+    rotation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)
+    velocity: Sequence[float] = (0.0, 0.0, 0.0)
+    angular_velocity: Sequence[float] = (0.0, 0.0, 0.0)
+    mu: float | None = None
+    mu_r: float | None = None
+    adhesive: bool = False
+    load_axis: Sequence[float] = (0.0, 0.0, 1.0)
+    load: float = 0.0
+    mass: float = 0.0
+    damping: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in BODY_KINDS:
+            raise ValueError(f"body kind must be one of {sorted(BODY_KINDS)}, got {self.kind!r}")
+        if self.kind == "box" and min(self.size) <= 0.0:
+            raise ValueError(f"box half extents must be positive, got {tuple(self.size)}")
+        if self.kind == "cylinder" and (self.size[0] <= 0.0 or self.size[1] <= 0.0):
+            raise ValueError(f"cylinder radius and half width must be positive: {self.size}")
+        for name in ("mu", "mu_r"):
+            val = getattr(self, name)
+            if val is not None and val < 0.0:
+                raise ValueError(f"body {name} must be non-negative, got {val}")
+        if self.mass < 0.0 or self.damping < 0.0:
+            raise ValueError("body mass and damping must be non-negative")
+
+    def bounding_radius(self, domain: float) -> float:
+        if self.kind == "box":
+            return float(np.linalg.norm(self.size))
+        if self.kind == "cylinder":
+            return float(math.hypot(self.size[0], self.size[1]))
+        return domain
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@wp.kernel
+def build_neighbours(
+    grid: wp.uint64,
+    n_particles: int,
+    n_bodies: int,
+    x: wp.array[wp.vec3],
+    radius: wp.array[float],
+    r_max: float,
+    skin: float,
+    body_kind: wp.array[wp.int32],
+    body_x: wp.array[wp.vec3],
+    body_q: wp.array[wp.quat],
+    body_dims: wp.array[wp.vec3],
+    body_adhesion: wp.array[float],
+    half: int,
+    nbr_old: wp.array2d[wp.int32],
+    count_old: wp.array[wp.int32],
+    ht_old: wp.array2d[wp.vec3],
+    hr_old: wp.array2d[wp.vec3],
+    nbr: wp.array2d[wp.int32],
+    count: wp.array[wp.int32],
+    ht: wp.array2d[wp.vec3],
+    hr: wp.array2d[wp.vec3],
+    x_ref: wp.array[wp.vec3],
+    flags: wp.array[wp.int32],
+):
+    """Verlet list: particles with |x_i - x_j| < r_i + r_j + skin (only j > i when ``half``)
+    and bodies closer than r_i + skin (+ adhesion gap); each history follows its neighbour
+    index from the old list."""
+    i = wp.tid()
+    xi = x[i]
+    ri = radius[i]
+    cap = nbr.shape[0]
+    c = int(0)  # noqa: UP018 (a Warp dynamic variable, counted in the loops)
+    n_old = count_old[i]
+    zero = wp.vec3(0.0)
+    query = wp.hash_grid_query(grid, xi, ri + r_max + skin)
+    for j in query:
+        if j > i or (j != i and half == 0):
+            cut = ri + radius[j] + skin
+            if wp.length_sq(x[j] - xi) < cut * cut:
+                if c < cap:
+                    nbr[c, i] = j
+                    h1 = zero
+                    h2 = zero
+                    for k in range(n_old):
+                        if nbr_old[k, i] == j:
+                            h1 = ht_old[k, i]
+                            h2 = hr_old[k, i]
+                    ht[c, i] = h1
+                    hr[c, i] = h2
+                c += 1
+    for b in range(n_bodies):
+        dist, nrm, cp = body_closest(body_kind[b], body_x[b], body_q[b], body_dims[b], xi)
+        cut = ri + skin + body_adhesion[b] * ADHESION_RANGE * ri
+        if dist < cut:
+            if c < cap:
+                jb = n_particles + b
+                nbr[c, i] = jb
+                h1 = zero
+                h2 = zero
+                for k in range(n_old):
+                    if nbr_old[k, i] == jb:
+                        h1 = ht_old[k, i]
+                        h2 = hr_old[k, i]
+                ht[c, i] = h1
+                hr[c, i] = h2
+            c += 1
+    if c > cap:
+        wp.atomic_add(flags, _FLAG_OVERFLOW, 1)
+        c = cap
+    count[i] = c
+    x_ref[i] = xi
+
+
+@wp.kernel
+def integrate_particles(
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    w: wp.array[wp.vec3],
+    force: wp.array[wp.vec3],
+    torque: wp.array[wp.vec3],
+    inv_mass: wp.array[float],
+    inv_inertia: wp.array[float],
+    gravity: wp.vec3,
+    dt: float,
+):
+    """Symplectic Euler: v += (F/m + g) dt, w += T/I dt, x += v dt (spheres: isotropic I)."""
+    i = wp.tid()
+    vi = v[i] + (force[i] * inv_mass[i] + gravity) * dt
+    v[i] = vi
+    w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
+    x[i] = x[i] + vi * dt
+
+
+@wp.kernel
+def update_bodies(
+    body_kind: wp.array[wp.int32],
+    body_x: wp.array[wp.vec3],
+    body_q: wp.array[wp.quat],
+    body_v_set: wp.array[wp.vec3],
+    body_omega: wp.array[wp.vec3],
+    body_axis: wp.array[wp.vec3],
+    body_load: wp.array[float],
+    body_mass: wp.array[float],
+    body_damping: wp.array[float],
+    body_v_axis: wp.array[float],
+    body_vel: wp.array[wp.vec3],
+    body_force: wp.array2d[wp.vec3],
+    body_torque: wp.array2d[wp.vec3],
+    body_force_sum: wp.array[wp.vec3],
+    body_torque_sum: wp.array[wp.vec3],
+    body_rbound: wp.array[float],
+    body_disp: wp.array[float],
+    dt: float,
+):
+    """Sum and clear the measured reactions (over the accumulator rows), then move each body.
+
+    Load-controlled axis a: v_a = (v_a + dt (F . a + load) / M) / (1 + dt c / M).
+    """
+    b = wp.tid()
+    fb = wp.vec3(0.0)
+    tb = wp.vec3(0.0)
+    for k in range(body_force.shape[0]):
+        fb = fb + body_force[k, b]
+        tb = tb + body_torque[k, b]
+        body_force[k, b] = wp.vec3(0.0)
+        body_torque[k, b] = wp.vec3(0.0)
+    body_force_sum[b] = body_force_sum[b] + fb
+    body_torque_sum[b] = body_torque_sum[b] + tb
+    vel = body_v_set[b]
+    mass = body_mass[b]
+    if mass > 0.0:
+        a = body_axis[b]
+        va = (body_v_axis[b] + dt * (wp.dot(fb, a) + body_load[b]) / mass) / (
+            1.0 + dt * body_damping[b] / mass
+        )
+        body_v_axis[b] = va
+        vel = vel + a * va
+    body_vel[b] = vel
+    q = body_q[b]
+    om = body_omega[b]
+    om_shape = om
+    if body_kind[b] == BODY_CYLINDER:
+        # spinning about its own axis leaves a cylinder's surface in place
+        ax = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
+        om_shape = om - ax * wp.dot(ax, om)
+    body_disp[b] = body_disp[b] + (wp.length(vel) + wp.length(om_shape) * body_rbound[b]) * dt
+    body_x[b] = body_x[b] + vel * dt
+    if wp.length_sq(om) > 0.0:
+        dq = wp.quat(om[0], om[1], om[2], 0.0) * q
+        body_q[b] = wp.normalize(q + dq * (0.5 * dt))
+
+
+@wp.kernel
+def guard_state(
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    w: wp.array[wp.vec3],
+    x_ref: wp.array[wp.vec3],
+    mass: wp.array[float],
+    inv_inertia: wp.array[float],
+    max_speed: float,
+    max_disp: float,
+    rebuild_disp: float,
+    flags: wp.array[wp.int32],
+    values: wp.array[float],
+    energy: wp.array[float],
+):
+    """Flag non-finite states, speeding particles, skin overruns and the need for a neighbour
+    rebuild; per-particle kinetic energy."""
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    wi = w[i]
+    if not (wp.isfinite(xi) and wp.isfinite(vi) and wp.isfinite(wi)):
+        wp.atomic_add(flags, _FLAG_NONFINITE, 1)
+        energy[i] = 0.0
+    else:
+        speed = wp.length(vi)
+        if speed > max_speed:
+            wp.atomic_add(flags, _FLAG_SPEED, 1)
+            wp.atomic_max(values, _VAL_SPEED, speed)
+        disp = wp.length(xi - x_ref[i])
+        if disp > rebuild_disp:
+            wp.atomic_add(flags, _FLAG_REBUILD, 1)
+            if disp > max_disp:
+                wp.atomic_add(flags, _FLAG_SKIN, 1)
+                wp.atomic_max(values, _VAL_DISP, disp)
+        energy[i] = 0.5 * mass[i] * wp.dot(vi, vi) + 0.5 * wp.dot(wi, wi) / inv_inertia[i]
+
+
+# --------------------------------------------------------------------------- solver
+
+
+def _quat_normalised(q: Sequence[float]) -> np.ndarray:
+    a = np.asarray(q, dtype=np.float64)
+    if a.shape != (4,) or not np.isfinite(a).all() or np.linalg.norm(a) == 0.0:
+        raise ValueError(f"rotation must be a non-zero quaternion (x, y, z, w), got {q}")
+    return a / np.linalg.norm(a)
+
+
+class ContactForces(NamedTuple):
+    """Forces (N) and torques (N m) on particles, and reactions on bodies (torque about each
+    body's position)."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    body_force: np.ndarray
+    body_torque: np.ndarray
+
+
+@dataclass
+class Snapshot:
+    """A copy of the complete solver state (particles, contact histories, bodies, time)."""
+
+    arrays: dict[str, wp.array] = field(default_factory=dict)
+    time: float = 0.0
+    parity: int = 0
+    n_steps: int = 0
+    micro: MicroParams | None = None
+    body_sizes: list[tuple[float, ...]] = field(default_factory=list)
+
+
+class DemSolver:
+    """A DEM system of spheres and rigid bodies on one Warp device.
+
+    Args:
+        positions: (n, 3) particle centres, m.
+        radii: (n,) radii, m.
+        density: particle density, kg/m^3.
+        micro: contact micro-parameters.
+        bodies: rigid bodies (walls, boxes, cylinders).
+        settings: numerical settings.
+        device: ``"auto"`` (CUDA when present), ``"cpu"``, ``"cuda:0"``, ...
+        velocities: optional (n, 3) initial velocities, m/s.
+    """
+
+    def __init__(
+        self,
+        positions: np.ndarray,
+        radii: np.ndarray,
+        density: float,
+        micro: MicroParams,
+        bodies: Sequence[Body] = (),
+        settings: SolverSettings | None = None,
+        device: str | None = "auto",
+        velocities: np.ndarray | None = None,
+    ):
+        self.settings = settings or SolverSettings()
+        s = self.settings
+        x0 = np.asarray(positions, dtype=np.float64)
+        r = np.asarray(radii, dtype=np.float64)
+        validate_radii_density(r, density)
+        if x0.ndim != 2 or x0.shape != (r.size, 3) or not np.isfinite(x0).all():
+            raise ValueError(f"positions must be a finite ({r.size}, 3) array, got {x0.shape}")
+        if not isinstance(micro, MicroParams):
+            raise TypeError("micro must be a MicroParams")
+        self.device = resolve_device(device)
+        is_cuda = wp.get_device(self.device).is_cuda
+        mode = s.neighbour_list if s.neighbour_list != "auto" else ("full" if is_cuda else "half")
+        self.half = 1 if mode == "half" else 0
+        self.n = int(r.size)
+        self.bodies = list(bodies)
+        self.nb = len(self.bodies)
+        self.density = float(density)
+        self.radii = r.copy()
+        self.masses = particle_masses(r, density)
+        self.micro = micro
+        self.dt_crit = critical_time_step(micro, float(self.masses.min()))
+        if s.dt is not None:
+            if s.dt > self.dt_crit:
+                raise ValueError(
+                    f"requested time step {s.dt:.3e} s exceeds the stable limit "
+                    f"{self.dt_crit:.3e} s (C={C_CRIT} sqrt(m_min/k_eff) with damping correction)"
+                )
+            self.dt = float(s.dt)
+        else:
+            self.dt = s.dt_fraction * self.dt_crit
+        self.substeps = int(s.substeps)
+        self.r_max = float(r.max())
+        self.skin = float(s.skin * r.mean())
+        gap_pp = ADHESION_RANGE * 0.5 * self.r_max
+        if self.skin <= 4.0 * gap_pp:
+            raise ValueError("skin is too small compared to the adhesion range")
+        # a pair missing from the list cannot reach interaction range while each particle moves
+        # less than (skin - gap) / 2 and each body less than (skin - gap) minus that
+        self.max_disp = 0.5 * (self.skin - gap_pp)
+        self.max_body_disp = self.skin - ADHESION_RANGE * self.r_max - self.max_disp
+        self.cell = 2.0 * self.r_max + self.skin
+        self.time = 0.0
+        self.n_steps = 0
+        self.n_rebuilds = 0
+        self._cur = 0
+        self._need_rebuild = True
+        self.total_mass = float(self.masses.sum())
+        self.max_ke = (
+            s.max_kinetic_energy
+            if s.max_kinetic_energy is not None
+            else 0.5 * self.total_mass * (s.max_speed / 4.0) ** 2
+        )
+
+        dev = self.device
+        inertia = 0.4 * self.masses * r**2
+        vel0 = np.zeros_like(x0) if velocities is None else np.asarray(velocities, np.float64)
+        if vel0.shape != x0.shape or not np.isfinite(vel0).all():
+            raise ValueError("velocities must be a finite array shaped like positions")
+        cap = int(s.neighbour_capacity or (16 if self.half else 32))
+        self.capacity = cap
+        n = self.n
+        with wp.ScopedDevice(dev):
+            self.x = wp.array(x0, dtype=wp.vec3)
+            self.v = wp.array(vel0, dtype=wp.vec3)
+            self.w = wp.zeros(n, dtype=wp.vec3)
+            self.f = wp.zeros(n, dtype=wp.vec3)
+            self.t = wp.zeros(n, dtype=wp.vec3)
+            self.x_ref = wp.array(x0, dtype=wp.vec3)
+            self.r = wp.array(r, dtype=float)
+            self.mass = wp.array(self.masses, dtype=float)
+            self.inv_mass = wp.array(1.0 / self.masses, dtype=float)
+            self.inv_inertia = wp.array(1.0 / inertia, dtype=float)
+            self.energy = wp.zeros(n, dtype=float)
+            self.nbr = [wp.full((cap, n), -1, dtype=wp.int32) for _ in range(2)]
+            self.count = [wp.zeros(n, dtype=wp.int32) for _ in range(2)]
+            self.ht = [wp.zeros((cap, n), dtype=wp.vec3) for _ in range(2)]
+            self.hr = [wp.zeros((cap, n), dtype=wp.vec3) for _ in range(2)]
+            self.mat = wp.zeros(1, dtype=Material)
+            self.flags = wp.zeros(5, dtype=wp.int32)
+            self.values = wp.zeros(_VAL_COUNT, dtype=float)
+            self.energy_sum = wp.zeros(1, dtype=float)
+            self._alloc_bodies()
+            lo, hi = x0.min(axis=0), x0.max(axis=0)
+            extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
+            dims = [int(min(256, max(1, math.ceil(e / self.cell)))) for e in extent]
+            self.grid = wp.HashGrid(*dims)
+            self.grid.reserve(n)
+        self.set_micro(micro)
+        self._record_launches()
+        self.graphs: list[Any] | None = None
+        if is_cuda:
+            self._capture()
+
+    # ------------------------------------------------------------------ setup
+
+    def _alloc_bodies(self) -> None:
+        nb = max(1, self.nb)
+        domain = 10.0
+        kind = np.zeros(nb, np.int32)
+        pos = np.zeros((nb, 3))
+        quat = np.tile([0.0, 0.0, 0.0, 1.0], (nb, 1))
+        dims = np.zeros((nb, 3))
+        vel = np.zeros((nb, 3))
+        om = np.zeros((nb, 3))
+        mu = np.full(nb, -1.0)
+        mur = np.full(nb, -1.0)
+        adh = np.zeros(nb)
+        axis = np.tile([0.0, 0.0, 1.0], (nb, 1))
+        load = np.zeros(nb)
+        mass = np.zeros(nb)
+        damp = np.zeros(nb)
+        rb = np.zeros(nb)
+        for i, bd in enumerate(self.bodies):
+            kind[i] = BODY_KINDS[bd.kind]
+            pos[i] = bd.position
+            quat[i] = _quat_normalised(bd.rotation)
+            dims[i] = bd.size
+            vel[i] = bd.velocity
+            om[i] = bd.angular_velocity
+            mu[i] = -1.0 if bd.mu is None else bd.mu
+            mur[i] = -1.0 if bd.mu_r is None else bd.mu_r
+            adh[i] = 1.0 if bd.adhesive else 0.0
+            ax = np.asarray(bd.load_axis, dtype=np.float64)
+            axis[i] = ax / np.linalg.norm(ax)
+            load[i] = bd.load
+            mass[i] = bd.mass
+            damp[i] = bd.damping
+            rb[i] = bd.bounding_radius(domain)
+        self.body_kind = wp.array(kind, dtype=wp.int32)
+        self.body_x = wp.array(pos, dtype=wp.vec3)
+        self.body_q = wp.array(quat, dtype=wp.quat)
+        self.body_dims = wp.array(dims, dtype=wp.vec3)
+        self.body_v_set = wp.array(vel, dtype=wp.vec3)
+        self.body_vel = wp.array(vel, dtype=wp.vec3)
+        self.body_omega = wp.array(om, dtype=wp.vec3)
+        self.body_mu = wp.array(mu, dtype=float)
+        self.body_mu_r = wp.array(mur, dtype=float)
+        self.body_adhesion = wp.array(adh, dtype=float)
+        self.body_axis = wp.array(axis, dtype=wp.vec3)
+        self.body_load = wp.array(load, dtype=float)
+        self.body_mass = wp.array(mass, dtype=float)
+        self.body_damping = wp.array(damp, dtype=float)
+        self.body_v_axis = wp.zeros(nb, dtype=float)
+        # accumulator rows: spread the wall-contact atomics on a GPU, one row on a CPU
+        rows = 64 if wp.get_device(self.device).is_cuda else 1
+        self.body_force = wp.zeros((rows, nb), dtype=wp.vec3)
+        self.body_torque = wp.zeros((rows, nb), dtype=wp.vec3)
+        self.body_force_sum = wp.zeros(nb, dtype=wp.vec3)
+        self.body_torque_sum = wp.zeros(nb, dtype=wp.vec3)
+        self.body_rbound = wp.array(rb, dtype=float)
+        self.body_disp = wp.zeros(nb, dtype=float)
+        self._sum_substeps = 0
+
+    def _record_launches(self) -> None:
+        """Pre-pack the launches of both parities (replayed without argument packing)."""
+        dev = self.device
+        self._launch_build = []
+        self._launch_contact = []
+        self._launch_contact_eval = []
+        for p in range(2):
+            old, new = 1 - p, p
+            self._launch_build.append(
+                wp.launch(
+                    build_neighbours,
+                    dim=self.n,
+                    inputs=[
+                        self.grid.id,
+                        self.n,
+                        self.nb,
+                        self.x,
+                        self.r,
+                        self.r_max,
+                        self.skin,
+                        self.body_kind,
+                        self.body_x,
+                        self.body_q,
+                        self.body_dims,
+                        self.body_adhesion,
+                        self.half,
+                        self.nbr[old],
+                        self.count[old],
+                        self.ht[old],
+                        self.hr[old],
+                        self.nbr[new],
+                        self.count[new],
+                        self.ht[new],
+                        self.hr[new],
+                        self.x_ref,
+                        self.flags,
+                    ],
+                    device=dev,
+                    record_cmd=True,
+                )
+            )
+            for dt, dest in ((self.dt, self._launch_contact), (0.0, self._launch_contact_eval)):
+                dest.append(
+                    wp.launch(
+                        contact_forces,
+                        dim=self.n,
+                        inputs=[
+                            self.n,
+                            self.x,
+                            self.v,
+                            self.w,
+                            self.r,
+                            self.inv_inertia,
+                            self.mat,
+                            self.nbr[new],
+                            self.count[new],
+                            self.ht[new],
+                            self.hr[new],
+                            self.body_kind,
+                            self.body_x,
+                            self.body_q,
+                            self.body_dims,
+                            self.body_vel,
+                            self.body_omega,
+                            self.body_mu,
+                            self.body_mu_r,
+                            self.body_adhesion,
+                            dt,
+                            self.half,
+                            self.f,
+                            self.t,
+                            self.body_force,
+                            self.body_torque,
+                        ],
+                        device=dev,
+                        record_cmd=True,
+                    )
+                )
+        self._launch_integrate = wp.launch(
+            integrate_particles,
+            dim=self.n,
+            inputs=[
+                self.x,
+                self.v,
+                self.w,
+                self.f,
+                self.t,
+                self.inv_mass,
+                self.inv_inertia,
+                wp.vec3(*self.settings.gravity),
+                self.dt,
+            ],
+            device=dev,
+            record_cmd=True,
+        )
+        self._launch_bodies = wp.launch(
+            update_bodies,
+            dim=max(1, self.nb),
+            inputs=[
+                self.body_kind,
+                self.body_x,
+                self.body_q,
+                self.body_v_set,
+                self.body_omega,
+                self.body_axis,
+                self.body_load,
+                self.body_mass,
+                self.body_damping,
+                self.body_v_axis,
+                self.body_vel,
+                self.body_force,
+                self.body_torque,
+                self.body_force_sum,
+                self.body_torque_sum,
+                self.body_rbound,
+                self.body_disp,
+                self.dt,
+            ],
+            device=dev,
+            record_cmd=True,
+        )
+        self._launch_guard = wp.launch(
+            guard_state,
+            dim=self.n,
+            inputs=[
+                self.x,
+                self.v,
+                self.w,
+                self.x_ref,
+                self.mass,
+                self.inv_inertia,
+                float(self.settings.max_speed),
+                float(self.max_disp),
+                float(self.settings.rebuild_fraction * self.max_disp),
+                self.flags,
+                self.values,
+                self.energy,
+            ],
+            device=dev,
+            record_cmd=True,
+        )
+
+    def _rebuild(self) -> None:
+        """Hash grid and Verlet list from the current positions (outside any graph); the
+        histories move from the current buffer to the other one, which becomes current."""
+        self.grid.build(self.x, self.cell)
+        new = 1 - self._cur
+        self._launch_build[new].launch()
+        self._cur = new
+        self.body_disp.zero_()
+        self._need_rebuild = False
+        self.n_rebuilds += 1
+
+    def _substeps(self, cur: int) -> None:
+        """``substeps`` x (contact forces, particle integration, body update): the launches
+        captured in a CUDA graph."""
+        contact = self._launch_contact[cur]
+        for _ in range(self.substeps):
+            if self.half:
+                self.f.zero_()
+                self.t.zero_()
+            contact.launch()
+            self._launch_integrate.launch()
+            if self.nb > 0:
+                self._launch_bodies.launch()
+
+    def _capture(self) -> None:
+        self.graphs = []
+        for cur in range(2):
+            with wp.ScopedCapture(device=self.device) as cap:
+                self._substeps(cur)
+            self.graphs.append(cap.graph)
+
+    # ------------------------------------------------------------------ parameters and bodies
+
+    def set_micro(self, micro: MicroParams) -> None:
+        """Change the contact parameters (between steps; the time step stays as it was, and a
+        change of mu_r restarts the rolling springs)."""
+        if not isinstance(micro, MicroParams):
+            raise TypeError("micro must be a MicroParams")
+        dt_crit = critical_time_step(micro, float(self.masses.min()))
+        if hasattr(self, "dt") and self.dt > dt_crit:
+            raise ValueError(
+                f"time step {self.dt:.3e} s exceeds the stable limit {dt_crit:.3e} s of the new "
+                "micro-parameters"
+            )
+        m = Material()
+        m.kn, m.ks, m.bn, m.bs = micro.kn, micro.ks, micro.bn, micro.bs
+        m.mu, m.mu_r, m.adhesion = micro.mu, micro.mu_r, micro.cohesion
+        m.adhesion_range = ADHESION_RANGE
+        m.rolling_damping = ROLLING_DAMPING_RATIO
+        wp.copy(self.mat, wp.array([m], dtype=Material, device=self.device))
+        if hasattr(self, "hr") and micro.mu_r != self.micro.mu_r:
+            # rolling springs are not tracked while mu_r = 0: start them afresh
+            for h in self.hr:
+                h.zero_()
+        self.micro = micro
+
+    def _body_index(self, body: int | str) -> int:
+        if isinstance(body, str):
+            for i, bd in enumerate(self.bodies):
+                if bd.name == body:
+                    return i
+            raise KeyError(f"no body named {body!r}")
+        if not 0 <= body < self.nb:
+            raise IndexError(f"body index {body} out of range (0..{self.nb - 1})")
+        return int(body)
+
+    def _set_row(self, arr: wp.array, idx: int, value: Any) -> None:
+        host = arr.numpy()
+        host[idx] = value
+        arr.assign(host)
+
+    def set_body_velocity(
+        self,
+        body: int | str,
+        velocity: Sequence[float] | None = None,
+        angular_velocity: Sequence[float] | None = None,
+    ) -> None:
+        """Prescribe a body's linear (m/s) and/or angular (rad/s) velocity."""
+        b = self._body_index(body)
+        if velocity is not None:
+            self._set_row(self.body_v_set, b, np.asarray(velocity, np.float32))
+            self._set_row(self.body_vel, b, np.asarray(velocity, np.float32))
+        if angular_velocity is not None:
+            self._set_row(self.body_omega, b, np.asarray(angular_velocity, np.float32))
+
+    def set_body_load(self, body: int | str, load: float, reset_velocity: bool = False) -> None:
+        """Set the applied force (N) along a load-controlled body's axis."""
+        b = self._body_index(body)
+        self._set_row(self.body_load, b, float(load))
+        if reset_velocity:
+            self._set_row(self.body_v_axis, b, 0.0)
+
+    def set_body_dynamics(self, body: int | str, mass: float, damping: float = 0.0) -> None:
+        """Make a body load-controlled along its axis (mass > 0, kg; dashpot N s/m) or purely
+        prescribed (mass = 0)."""
+        if mass < 0.0 or damping < 0.0:
+            raise ValueError("body mass and damping must be non-negative")
+        b = self._body_index(body)
+        self.bodies[b].mass, self.bodies[b].damping = float(mass), float(damping)
+        self._set_row(self.body_mass, b, float(mass))
+        self._set_row(self.body_damping, b, float(damping))
+
+    def set_body_pose(
+        self,
+        body: int | str,
+        position: Sequence[float] | None = None,
+        size: Sequence[float] | None = None,
+        rotation: Sequence[float] | None = None,
+    ) -> None:
+        """Move or resize a body between steps (the neighbour list is rebuilt every step)."""
+        b = self._body_index(body)
+        if position is not None:
+            self._set_row(self.body_x, b, np.asarray(position, np.float32))
+        if size is not None:
+            self._set_row(self.body_dims, b, np.asarray(size, np.float32))
+            bd = self.bodies[b]
+            bd.size = tuple(float(s) for s in size)
+            self._set_row(self.body_rbound, b, bd.bounding_radius(10.0))
+        if rotation is not None:
+            self._set_row(self.body_q, b, _quat_normalised(rotation).astype(np.float32))
+        self._need_rebuild = True
+
+    def body_positions(self) -> np.ndarray:
+        return self.body_x.numpy()[: self.nb].astype(np.float64)
+
+    def body_velocities(self) -> np.ndarray:
+        return self.body_vel.numpy()[: self.nb].astype(np.float64)
+
+    def reset_body_forces(self) -> None:
+        self.body_force_sum.zero_()
+        self.body_torque_sum.zero_()
+        self._sum_substeps = 0
+
+    def body_forces(self, reset: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Mean contact force (N) and torque (N m, about each body's position) on each body over
+        the substeps since the last reset."""
+        k = max(1, self._sum_substeps)
+        f = self.body_force_sum.numpy()[: self.nb].astype(np.float64) / k
+        t = self.body_torque_sum.numpy()[: self.nb].astype(np.float64) / k
+        if reset:
+            self.reset_body_forces()
+        return f, t
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self, n_steps: int = 1) -> None:
+        """Advance ``n_steps`` x ``substeps`` time steps. Before a step the neighbour list is
+        rebuilt if the last guard check asked for it; after it the guard runs."""
+        for _ in range(int(n_steps)):
+            if self._need_rebuild:
+                self._rebuild()
+            if self.graphs is not None:
+                wp.capture_launch(self.graphs[self._cur])
+            else:
+                self._substeps(self._cur)
+            self.n_steps += 1
+            self.time += self.substeps * self.dt
+            if self.nb > 0:
+                self._sum_substeps += self.substeps
+            self.check()
+
+    def advance(self, duration: float) -> int:
+        """Advance at least ``duration`` seconds; returns the number of steps taken."""
+        n = max(1, math.ceil(duration / (self.substeps * self.dt) - 1e-9))
+        self.step(n)
+        return n
+
+    def check(self) -> None:
+        """Raise SimulationUnstable (naming the cause) or NeighbourCapacityError; schedule a
+        neighbour rebuild when a particle or body has used its share of the skin."""
+        self._launch_guard.launch()
+        wp.utils.array_sum(self.energy, out=self.energy_sum)
+        # .numpy() is a view on CPU: copy before the device arrays are cleared
+        flags = self.flags.numpy().copy()
+        values = self.values.numpy().copy()
+        ke = float(self.energy_sum.numpy()[0])
+        self.flags.zero_()
+        self.values.zero_()
+        t = f"t = {self.time:.6f} s (step {self.n_steps})"
+        if flags[_FLAG_NONFINITE] > 0:
+            raise SimulationUnstable(
+                "non-finite", f"{flags[_FLAG_NONFINITE]} particles have NaN/inf state at {t}"
+            )
+        if flags[_FLAG_OVERFLOW] > 0:
+            raise NeighbourCapacityError(
+                f"{flags[_FLAG_OVERFLOW]} particles exceed {self.capacity} "
+                "neighbour slots; raise SolverSettings.neighbour_capacity or reduce the skin"
+            )
+        if flags[_FLAG_SPEED] > 0:
+            raise SimulationUnstable(
+                "speed",
+                f"{flags[_FLAG_SPEED]} particles exceed {self.settings.max_speed} m/s "
+                f"(max {values[_VAL_SPEED]:.3g} m/s) at {t}",
+            )
+        if not math.isfinite(ke) or ke > self.max_ke:
+            raise SimulationUnstable(
+                "kinetic energy", f"kinetic energy {ke:.4g} J exceeds {self.max_ke:.4g} J at {t}"
+            )
+        if flags[_FLAG_SKIN] > 0:
+            raise SimulationUnstable(
+                "skin",
+                f"{flags[_FLAG_SKIN]} particles moved {values[_VAL_DISP]:.3g} m > "
+                f"{self.max_disp:.3g} m since the last neighbour rebuild at {t}; "
+                "lower substeps or raise the skin",
+            )
+        if self.nb > 0:
+            bdisp = float(self.body_disp.numpy()[: self.nb].max())
+            if bdisp > self.max_body_disp:
+                raise SimulationUnstable(
+                    "skin", f"a body moved {bdisp:.3g} m since the last neighbour rebuild at {t}"
+                )
+            if bdisp > self.settings.rebuild_fraction * self.max_body_disp:
+                self._need_rebuild = True
+        if flags[_FLAG_REBUILD] > 0:
+            self._need_rebuild = True
+        self.last_kinetic_energy = ke
+
+    def contact_forces(self) -> ContactForces:
+        """Contact forces and torques on every particle and body in the current state (no time
+        advance, histories unchanged). Rebuilds the neighbour list."""
+        self._rebuild()
+        if self.half:
+            self.f.zero_()
+            self.t.zero_()
+        self.body_force.zero_()
+        self.body_torque.zero_()
+        self._launch_contact_eval[self._cur].launch()
+        out = ContactForces(
+            self.f.numpy().astype(np.float64),
+            self.t.numpy().astype(np.float64),
+            self.body_force.numpy().astype(np.float64).sum(0)[: self.nb],
+            self.body_torque.numpy().astype(np.float64).sum(0)[: self.nb],
+        )
+        self.body_force.zero_()
+        self.body_torque.zero_()
+        return out
+
+    # ------------------------------------------------------------------ state access
+
+    def positions(self) -> np.ndarray:
+        return self.x.numpy().astype(np.float64)
+
+    def velocities(self) -> np.ndarray:
+        return self.v.numpy().astype(np.float64)
+
+    def angular_velocities(self) -> np.ndarray:
+        return self.w.numpy().astype(np.float64)
+
+    def set_velocities(self, v: np.ndarray, w: np.ndarray | None = None) -> None:
+        self.v.assign(np.asarray(v, dtype=np.float32))
+        if w is not None:
+            self.w.assign(np.asarray(w, dtype=np.float32))
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy, J."""
+        v = self.velocities()
+        w = self.angular_velocities()
+        inertia = 0.4 * self.masses * self.radii**2
+        return float(
+            0.5 * (self.masses * (v * v).sum(1)).sum() + 0.5 * (inertia * (w * w).sum(1)).sum()
+        )
+
+    def contact_counts(self) -> np.ndarray:
+        """Neighbour-list entries per particle (contacts plus skin candidates; pairs once in
+        half mode)."""
+        return self.count[self._cur].numpy().copy()
+
+    def bytes_per_particle(self) -> float:
+        """Device memory of the per-particle and neighbour arrays, divided by n."""
+        arrays = [self.x, self.v, self.w, self.f, self.t, self.x_ref, self.r, self.mass]
+        arrays += [self.inv_mass, self.inv_inertia, self.energy]
+        arrays += self.nbr + self.count + self.ht + self.hr
+        total = sum(a.capacity for a in arrays)
+        total += 2 * 4 * self.n  # hash grid point ids and cell ids
+        return total / self.n
+
+    def _state_arrays(self) -> dict[str, wp.array]:
+        d = {
+            "x": self.x,
+            "v": self.v,
+            "w": self.w,
+            "x_ref": self.x_ref,
+            "mat": self.mat,
+            "body_x": self.body_x,
+            "body_q": self.body_q,
+            "body_dims": self.body_dims,
+            "body_v_set": self.body_v_set,
+            "body_vel": self.body_vel,
+            "body_omega": self.body_omega,
+            "body_load": self.body_load,
+            "body_v_axis": self.body_v_axis,
+            "body_rbound": self.body_rbound,
+        }
+        for p in range(2):
+            d[f"nbr{p}"] = self.nbr[p]
+            d[f"count{p}"] = self.count[p]
+            d[f"ht{p}"] = self.ht[p]
+            d[f"hr{p}"] = self.hr[p]
+        return d
+
+    def snapshot(self) -> Snapshot:
+        """Copy the full state (restorable with ``restore``)."""
+        arrays = {k: wp.clone(a) for k, a in self._state_arrays().items()}
+        return Snapshot(
+            arrays=arrays,
+            time=self.time,
+            parity=self._cur,
+            n_steps=self.n_steps,
+            micro=self.micro,
+            body_sizes=[tuple(float(v) for v in b.size) for b in self.bodies],
+        )
+
+    def restore(self, snap: Snapshot) -> None:
+        """Restore a snapshot in place (array pointers, hence CUDA graphs, stay valid)."""
+        for k, a in self._state_arrays().items():
+            wp.copy(a, snap.arrays[k])
+        self.time, self._cur, self.n_steps = snap.time, snap.parity, snap.n_steps
+        self._need_rebuild = True
+        if snap.micro is not None:
+            self.micro = snap.micro
+        for bd, size in zip(self.bodies, snap.body_sizes, strict=True):
+            bd.size = size
+        self.reset_body_forces()
+        self.flags.zero_()
+        self.values.zero_()

@@ -1,0 +1,91 @@
+"""Direct shear test and Mohr-Coulomb fit (quick setting, CPU)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gspknn.dem import MicroParams
+from gspknn.dem.shear import (
+    ShearRig,
+    ShearSettings,
+    mohr_coulomb_fit,
+    moving_average,
+    shear_campaign,
+)
+
+BASE = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=0.0)
+PRESSURES = (25.0e3, 50.0e3, 100.0e3)
+
+
+def test_mohr_coulomb_fit_recovers_a_line() -> None:
+    sigma = np.array(PRESSURES)
+    tau = 6.0e3 + sigma * math.tan(math.radians(31.0))
+    c, phi, r2 = mohr_coulomb_fit(sigma, tau)
+    assert c == pytest.approx(6.0e3, rel=1e-9)
+    assert phi == pytest.approx(31.0, rel=1e-9)
+    assert r2 == pytest.approx(1.0)
+    _, _, r2_noisy = mohr_coulomb_fit(sigma, tau * np.array([1.0, 1.1, 1.0]))
+    assert r2_noisy < 1.0
+    with pytest.raises(ValueError):
+        mohr_coulomb_fit([50e3, 50e3], [10e3, 12e3])
+    with pytest.raises(ValueError):
+        mohr_coulomb_fit([50e3], [10e3])
+
+
+def test_moving_average_and_settings_json_roundtrip() -> None:
+    np.testing.assert_allclose(moving_average(np.array([0.0, 3.0, 0.0, 3.0]), 3), [1.5, 1, 2, 1.5])
+    s = ShearSettings.quick()
+    back = ShearSettings.from_dict(json.loads(json.dumps(s.to_dict())))
+    assert back == s
+    assert ShearSettings().n_particles > s.n_particles
+    with pytest.raises(ValueError):
+        ShearSettings(radius=0.0)
+
+
+@pytest.fixture(scope="module")
+def rig() -> ShearRig:
+    return ShearRig(BASE, ShearSettings.quick(), seed=3, device="cpu")
+
+
+def fit(rig: ShearRig, micro: MicroParams) -> tuple[float, float]:
+    res = [rig.run(p, micro) for p in PRESSURES]
+    c, phi, _ = mohr_coulomb_fit([r.sigma_at_peak_pa for r in res], [r.tau_peak_pa for r in res])
+    return c / 1e3, phi
+
+
+def test_shear_curve_is_complete_and_quasi_static(rig: ShearRig) -> None:
+    s = rig.s
+    r = rig.run(50.0e3)
+    curve = r.curve
+    assert len(curve["displacement_m"]) == s.n_records
+    assert np.all(np.diff(curve["displacement_m"]) > 0)
+    assert curve["displacement_m"][-1] == pytest.approx(s.shear_strain * s.length, rel=0.05)
+    # the platen holds the normal stress on the shear plane; the two frames agree
+    assert np.median(curve["normal_stress_pa"]) == pytest.approx(50.0e3, rel=0.03)
+    np.testing.assert_allclose(
+        curve["tau_lower_pa"], curve["tau_upper_pa"], atol=0.1 * r.tau_peak_pa
+    )
+    assert r.inertial_number == pytest.approx(s.inertial_number, rel=0.1)
+    assert 0.2 * 50e3 < r.tau_peak_pa < 1.5 * 50e3
+    assert 0.55 < r.packing_fraction < 0.68
+    frame = r.to_frame()
+    assert {"displacement_m", "shear_stress_pa", "normal_stress_pa"} <= set(frame.columns)
+
+
+def test_friction_angle_grows_with_mu(rig: ShearRig) -> None:
+    _, phi_low = fit(rig, BASE.replace(mu=0.05))
+    _, phi_high = fit(rig, BASE.replace(mu=0.8))
+    assert phi_high > phi_low + 8.0
+
+
+def test_cohesion_grows_with_the_cohesion_term(rig: ShearRig) -> None:
+    c0, _ = fit(rig, BASE)
+    c_kpa, phi, r2, results = shear_campaign(
+        BASE.replace(cohesion=1.5e5), ShearSettings.quick(), PRESSURES, seed=3, device="cpu"
+    )
+    assert len(results) == 3 and 0.0 <= r2 <= 1.0 and 10.0 < phi < 70.0
+    assert c_kpa > c0 + 10.0

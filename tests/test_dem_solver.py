@@ -1,0 +1,236 @@
+"""Solver: conservation, packing, determinism, neighbour modes, guard and input validation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gspknn.dem import (
+    Body,
+    DemSolver,
+    MicroParams,
+    ParticleSpec,
+    SimulationUnstable,
+    SolverSettings,
+    critical_time_step,
+)
+from gspknn.dem.packing import bed_height, lattice_particles, open_box, packing_fraction, settle
+
+SPEC = ParticleSpec(radius=0.02, spread=0.2, density=2500.0)
+MICRO = MicroParams(kn=2.0e6, ks=1.0e6, bn=120.0, bs=40.0, mu=0.4, mu_r=0.05)
+
+
+def bed(n: int, side: float, seed: int, **kw) -> DemSolver:
+    rng = np.random.default_rng(seed)
+    x, r = lattice_particles((0, 0, 0), (side, side, np.inf), SPEC, n, rng)
+    top = float((x[:, 2] + r).max())
+    return DemSolver(
+        x,
+        r,
+        SPEC.density,
+        kw.pop("micro", MICRO),
+        open_box(side, side, top, 0.04),
+        device="cpu",
+        **kw,
+    )
+
+
+def closed_box(side: float, height: float, t: float) -> list[Body]:
+    lid = Body(
+        "box", (0.5 * side, 0.5 * side, height + 0.5 * t), (0.5 * side + t, 0.5 * side + t, 0.5 * t)
+    )
+    return [*open_box(side, side, height, t), lid]
+
+
+def test_closed_box_conserves_particles_and_dissipates_energy() -> None:
+    side, height = 0.24, 0.24
+    rng = np.random.default_rng(3)
+    x, r = lattice_particles((0, 0, 0), (side, side, height), SPEC, None, rng)
+    n0, m0 = len(x), None
+    s = DemSolver(x, r, SPEC.density, MICRO, closed_box(side, height, 0.04), device="cpu")
+    m0 = s.masses.sum()
+    s.set_velocities(rng.normal(0.0, 1.0, size=(n0, 3)))
+    g = 9.81
+
+    def energy() -> float:
+        return s.kinetic_energy() + float((s.masses * g * s.positions()[:, 2]).sum())
+
+    e0 = energy()
+    e_prev = e0
+    for _ in range(5):
+        s.advance(0.04)
+        e = energy()
+        assert e <= e_prev + 1e-3 * e0  # damped contacts only remove energy
+        e_prev = e
+    x1 = s.positions()
+    assert x1.shape == (n0, 3) and np.isfinite(x1).all()
+    assert s.masses.sum() == m0
+    # every centre still inside the box (no escape through walls, lid or corners)
+    assert (x1 >= 0.0).all() and (x1[:, :2] <= side).all() and (x1[:, 2] <= height).all()
+    assert e_prev < 0.5 * e0
+
+
+def test_settled_bed_packing_fraction_and_floor_load() -> None:
+    side = 0.32
+    s = bed(700, side, seed=5, micro=MICRO.replace(mu=0.3, mu_r=0.0))
+    settle(s, max_time=1.5, min_time=0.45, rms_speed_tol=1e-2)
+    x = s.positions()
+    h = bed_height(x, s.radii)
+    m = 2.0 * 2 * SPEC.radius  # clear of walls, floor and surface layering
+    phi = packing_fraction(x, s.radii, (m, m, m), (side - m, side - m, h - m))
+    assert 0.55 <= phi <= 0.64
+    s.reset_body_forces()
+    s.advance(0.01)
+    f, _ = s.body_forces()
+    weight = s.masses.sum() * 9.81
+    # frictional side walls carry part of the weight; floor plus walls carry all of it
+    assert -f[:, 2].sum() == pytest.approx(weight, rel=0.01)
+    assert -f[0, 2] > 0.6 * weight
+
+
+def test_cpu_runs_are_deterministic() -> None:
+    runs = []
+    for _ in range(2):
+        s = bed(300, 0.24, seed=11)
+        s.advance(0.15)
+        runs.append((s.positions(), s.velocities(), s.angular_velocities(), s.body_forces()[0]))
+    for a, b in zip(runs[0], runs[1], strict=True):
+        np.testing.assert_array_equal(a, b)
+    other = bed(300, 0.24, seed=12)
+    other.advance(0.15)
+    assert not np.array_equal(other.positions(), runs[0][0])
+
+
+def test_half_and_full_neighbour_lists_agree() -> None:
+    micro = MICRO.replace(cohesion=2e4)
+    s_half = bed(400, 0.24, seed=2, micro=micro, settings=SolverSettings(neighbour_list="half"))
+    s_half.advance(0.3)
+    x, v, w = s_half.positions(), s_half.velocities(), s_half.angular_velocities()
+    f_h, t_h, _, _ = s_half.contact_forces()
+    s_full = DemSolver(
+        x,
+        s_half.radii,
+        SPEC.density,
+        micro,
+        s_half.bodies,
+        device="cpu",
+        settings=SolverSettings(neighbour_list="full"),
+    )
+    s_full.set_velocities(v, w)
+    s_half2 = DemSolver(
+        x,
+        s_half.radii,
+        SPEC.density,
+        micro,
+        s_half.bodies,
+        device="cpu",
+        settings=SolverSettings(neighbour_list="half"),
+    )
+    s_half2.set_velocities(v, w)
+    f_f, t_f, bf_f, bt_f = s_full.contact_forces()
+    f_h2, t_h2, bf_h2, bt_h2 = s_half2.contact_forces()  # fresh histories in both
+    scale = np.abs(f_f).max()
+    np.testing.assert_allclose(f_h2, f_f, atol=1e-5 * scale)
+    np.testing.assert_allclose(t_h2, t_f, atol=1e-5 * scale * SPEC.radius)
+    np.testing.assert_allclose(bf_h2, bf_f, atol=1e-5 * scale)
+    np.testing.assert_allclose(bt_h2, bt_f, atol=1e-5 * scale)
+    # the run's own histories (friction and rolling springs) add to the fresh-contact forces
+    assert np.abs(f_h - f_f).max() > 1e-4 * scale and np.abs(t_h).max() > 0.0
+
+
+def test_snapshot_restore_replays_exactly() -> None:
+    s = bed(300, 0.24, seed=4)
+    s.advance(0.05)
+    snap = s.snapshot()
+    s.advance(0.05)
+    a = s.positions()
+    s.restore(snap)
+    s.advance(0.05)
+    np.testing.assert_array_equal(s.positions(), a)
+
+
+@pytest.mark.parametrize(
+    ("corrupt", "cause"),
+    [("speed", "speed"), ("nan", "non-finite"), ("energy", "kinetic energy")],
+)
+def test_guard_stops_a_blown_up_run(corrupt: str, cause: str) -> None:
+    s = bed(200, 0.24, seed=1, settings=SolverSettings(max_speed=20.0, max_kinetic_energy=50.0))
+    s.advance(0.01)
+    v = s.velocities()
+    if corrupt == "speed":
+        v[7] = (0.0, 0.0, 500.0)
+    elif corrupt == "nan":
+        v[3] = np.nan
+    else:
+        v[:] = (0.0, 0.0, 8.0)  # below max_speed, but far above the energy budget
+    s.set_velocities(v)
+    with pytest.raises(SimulationUnstable) as err:
+        s.step(1)
+    assert err.value.cause == cause
+    assert cause in str(err.value)
+
+
+def test_time_step_criterion_and_refusal() -> None:
+    m_min = 4.0 / 3.0 * math.pi * SPEC.r_min**3 * SPEC.density
+    dt_crit = critical_time_step(MICRO, m_min)
+    k_eff = max(MICRO.kn, 3.5 * MICRO.ks)
+    zeta = max(
+        MICRO.bn / (2 * math.sqrt(MICRO.kn * m_min / 2)),
+        MICRO.bs / (2 * math.sqrt(MICRO.ks * m_min / 7)),
+    )
+    assert dt_crit == pytest.approx(
+        0.5 * math.sqrt(m_min / k_eff) * (math.sqrt(1 + zeta**2) - zeta)
+    )
+    stiffer = MICRO.replace(kn=4 * MICRO.kn, ks=4 * MICRO.ks)
+    assert critical_time_step(stiffer, m_min) < dt_crit
+    x = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    r = np.full(2, SPEC.r_min)
+    ok = DemSolver(
+        x, r, SPEC.density, MICRO, settings=SolverSettings(dt=0.99 * dt_crit), device="cpu"
+    )
+    assert ok.dt == pytest.approx(0.99 * dt_crit)
+    with pytest.raises(ValueError, match="exceeds the stable limit"):
+        DemSolver(
+            x, r, SPEC.density, MICRO, settings=SolverSettings(dt=1.01 * dt_crit), device="cpu"
+        )
+    with pytest.raises(ValueError, match="stable limit"):
+        ok.set_micro(MICRO.replace(kn=10 * MICRO.kn))  # the running step became unstable
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"kn": 0.0},
+        {"kn": -1e6},
+        {"ks": 0.0},
+        {"mu": -0.1},
+        {"bn": -1.0},
+        {"mu_r": -0.01},
+        {"cohesion": -5.0},
+        {"kn": float("nan")},
+    ],
+)
+def test_bad_micro_parameters_raise(kwargs: dict) -> None:
+    with pytest.raises(ValueError):
+        MicroParams(**kwargs)
+
+
+def test_bad_particles_and_settings_raise() -> None:
+    x = np.zeros((2, 3))
+    x[1, 0] = 0.1
+    with pytest.raises(ValueError, match="radius"):
+        DemSolver(x, np.array([0.02, 0.0]), 2500.0, MICRO, device="cpu")
+    with pytest.raises(ValueError, match="density"):
+        DemSolver(x, np.array([0.02, 0.02]), -1.0, MICRO, device="cpu")
+    with pytest.raises(ValueError, match="radius"):
+        ParticleSpec(radius=-0.02)
+    with pytest.raises(ValueError, match="density"):
+        ParticleSpec(density=0.0)
+    with pytest.raises(ValueError, match="time step"):
+        SolverSettings(dt=-1e-5)
+    with pytest.raises(ValueError, match="positions"):
+        DemSolver(np.zeros((3, 3)), np.full(2, 0.02), 2500.0, MICRO, device="cpu")
+    with pytest.raises(ValueError, match="mu"):
+        Body("plane", mu=-0.2)
