@@ -42,6 +42,25 @@ sampling:
   lhs_optimization: null         # or random-cd / lloyd (scipy.stats.qmc)
   validation_sizes: [20, 200]    # Table V's 20 and a larger set for an honest accuracy
 
+# DEM micro-parameter calibration (section III-B): 80 Latin-hypercube sets of the seven contact
+# parameters (gspknn.dem.params), direct shear at 25/50/100 kPa, SVM from (c, phi) back to them.
+calibration:
+  n_sets: 80
+  n_train: 60                    # the other 20 test the SVM (normalised MAE; paper 0.013)
+  pressures_kpa: [25.0, 50.0, 100.0]
+  ranges:                        # uniform ranges for 0.02 m grains of 2500 kg/m^3
+    kn: [2.0e+6, 1.0e+7]           # N/m
+    ks: [5.0e+5, 2.0e+6]           # N/m
+    bn: [40.0, 250.0]            # N s/m
+    bs: [10.0, 80.0]             # N s/m
+    mu: [0.0, 0.6]               # sliding friction
+    mu_r: [0.0, 0.15]            # rolling resistance
+    cohesion: [0.0, 1.0e+5]       # Pa, adhesive pressure of the contact bond
+  shear:
+    preset: default              # 2500 grains in a 0.6 m box; `quick`: 500 grains, trends only
+  svm: {n_iter: 40, cv: 5}
+  device: auto                   # Warp device: auto picks CUDA where present
+
 # Simulator settings that affect a co-simulation's result; they enter every terrain id.
 cosim:
   terrain: bekker                # rigid | bekker | dem (dem joins with the DEM engine)

@@ -17,3 +17,8 @@ models:
 evaluation:
   repeats: 2
   cv_folds: 3
+calibration:
+  n_sets: 6
+  n_train: 4
+  shear: {preset: quick}
+  svm: {n_iter: 4, cv: 2}

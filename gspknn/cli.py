@@ -166,6 +166,127 @@ def run_sample(args: argparse.Namespace) -> None:
     log.info("%d designs, %d distinct terrains to simulate", len(designs), unique)
 
 
+# --- calibration (section III-B) -----------------------------------------------------------
+
+
+def add_calibration_design(sub: argparse._SubParsersAction) -> None:
+    p = _parser("calibration-design", sub, "Latin-hypercube sets of DEM micro-parameters.")
+    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+    p.add_argument("--out", type=Path, required=True, help="Parquet of the sets.")
+    p.set_defaults(func=run_calibration_design)
+
+
+def run_calibration_design(args: argparse.Namespace) -> None:
+    from gspknn.calibration.campaign import micro_design
+    from gspknn.io import write_parquet
+
+    params = validate_section("calibration", args.params)
+    write_parquet(micro_design(params["ranges"], params["n_sets"], args.seed), args.out)
+
+
+def add_shear(sub: argparse._SubParsersAction) -> None:
+    p = _parser("shear", sub, "Direct shear tests of one micro-parameter set; its (c, phi).")
+    p.add_argument("--design", type=Path, required=True, help="Parquet of micro-parameter sets.")
+    p.add_argument("--set", type=int, required=True, help="Row (set index) of the design.")
+    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+    p.add_argument("--device", default=None, help="Override the config's Warp device.")
+    p.add_argument("--out", type=Path, required=True, help="Parquet record (one row).")
+    p.add_argument("--curves", type=Path, required=True, help="Parquet shear curves.")
+    p.set_defaults(func=run_shear)
+
+
+def run_shear(args: argparse.Namespace) -> None:
+    import numpy as np
+    import pandas as pd
+
+    from gspknn.calibration.campaign import shear_record
+    from gspknn.dem.params import MICRO_NAMES
+    from gspknn.io import InputError, read_parquet, write_parquet
+
+    params = validate_section("calibration", args.params)
+    design = read_parquet(args.design)
+    row = design[design["set"] == args.set] if "set" in design else design.iloc[:0]
+    if row.empty:
+        raise InputError(f"{args.design}: no micro-parameter set {args.set}")
+    micro = {k: float(row.iloc[0][k]) for k in MICRO_NAMES}
+    seed = int(np.random.default_rng([args.seed, 32, args.set]).integers(2**31))
+    record, curves = shear_record(micro, params, seed, args.device or params["device"])
+    record["set"] = args.set
+    write_parquet(curves.assign(set=args.set), args.curves)
+    write_parquet(pd.DataFrame([record]), args.out)
+    log.info("set %d: %s", args.set, {k: record[k] for k in ("c_kpa", "phi_deg", "r2", "status")})
+
+
+def add_calibrate(sub: argparse._SubParsersAction) -> None:
+    p = _parser("calibrate", sub, "Fit the SVM (c, phi) -> micro-parameters; Fig. 3.")
+    p.add_argument("--records", type=Path, nargs="+", required=True, help="Shear records.")
+    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+    p.add_argument("--out-table", type=Path, required=True, help="Parquet of (micro, macro).")
+    p.add_argument("--out-model", type=Path, required=True, help="The SVM (joblib).")
+    p.add_argument("--out-metrics", type=Path, required=True, help="JSON of the test error.")
+    p.add_argument("--out-figure", type=Path, required=True, help="Fig. 3 (PNG).")
+    p.set_defaults(func=run_calibrate)
+
+
+def run_calibrate(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from gspknn.calibration import save_calibration
+    from gspknn.calibration.campaign import fig3, fit_svm
+    from gspknn.io import atomic_path, read_parquet, save_figure, write_json, write_parquet
+
+    params = validate_section("calibration", args.params)
+    table = pd.concat([read_parquet(p) for p in args.records], ignore_index=True)
+    table = table.sort_values("set").reset_index(drop=True)
+    cal, metrics = fit_svm(table, params["n_train"], params["svm"], args.seed)
+    figure = fig3(table)
+    write_parquet(table, args.out_table)
+    with atomic_path(args.out_model) as tmp:
+        save_calibration(cal, tmp)
+    write_json(metrics, args.out_metrics)
+    save_figure(figure, args.out_figure, dpi=150)
+    log.info(
+        "SVM normalised MAE: train %.4f, test %.4f (paper 0.013)",
+        metrics["nmae_train"],
+        metrics["nmae_test"],
+    )
+
+
+def add_roundtrip(sub: argparse._SubParsersAction) -> None:
+    p = _parser("roundtrip", sub, "Predict micro-parameters for each soil, shear them, compare.")
+    p.add_argument("--model", type=Path, required=True, help="The SVM (joblib).")
+    p.add_argument("--soil-table", type=Path, required=True, help="Soil table CSV.")
+    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+    p.add_argument("--device", default=None, help="Override the config's Warp device.")
+    p.add_argument("--out", type=Path, required=True, help="roundtrip.csv to write.")
+    p.set_defaults(func=run_roundtrip)
+
+
+def run_roundtrip(args: argparse.Namespace) -> None:
+    from gspknn.calibration import load_calibration
+    from gspknn.calibration.campaign import roundtrip
+    from gspknn.io import InputError, write_text
+    from gspknn.terrain.soils import read_soil_table
+
+    params = validate_section("calibration", args.params)
+    if not args.model.is_file():
+        raise InputError(f"calibration model {args.model}: file not found (run the calibration)")
+    cal = load_calibration(args.model)
+    soils = read_soil_table(args.soil_table)
+    table = roundtrip(cal, soils, params, args.seed, args.device or params["device"])
+    write_text(table.to_csv(index=False, float_format="%.4g"), args.out)
+    log.info(
+        "round trip:\n%s",
+        table[
+            ["soil_id", "c_target_kpa", "c_kpa", "phi_target_deg", "phi_deg", "within_goal"]
+        ].to_string(),
+    )
+
+
 # --- cosim ----------------------------------------------------------------------------------
 
 
@@ -612,6 +733,10 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     add_terrain,
     add_plot_terrain,
     add_sample,
+    add_calibration_design,
+    add_shear,
+    add_calibrate,
+    add_roundtrip,
     add_cosim,
     add_collect,
     add_experiment,

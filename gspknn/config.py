@@ -84,6 +84,12 @@ def _semantic_errors(section: str, node: Any) -> list[str]:
         domain = node.get("domain", {})
         for key in ("c_kpa", "phi_deg"):
             _ordered_pair(errors, domain.get(key), f"sampling.domain.{key}")
+    if section == "calibration":
+        for key, pair in node.get("ranges", {}).items():
+            if isinstance(pair, list) and len(pair) == 2 and not pair[0] <= pair[1]:
+                errors.append(f"calibration.ranges.{key}: range must be [min, max], got {pair}")
+        if node.get("n_train", 0) >= node.get("n_sets", 1):
+            errors.append("calibration.n_train: must be smaller than calibration.n_sets")
     if section == "evaluation":
         _ordered_pair(errors, node.get("speed_range_kmh"), "evaluation.speed_range_kmh")
     if section == "terrain" and node.get("source") == "geotiff":

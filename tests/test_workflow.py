@@ -109,6 +109,10 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     assert (results / "map" / "mobility_class.tif").is_file()
     report = (results / "report.md").read_text()
     assert "Table II" in report and "Table V" in report
+    rt = pd.read_csv(results / "calibration" / "roundtrip.csv")
+    assert rt["soil_id"].tolist() == [1, 2, 3, 4, 5] and rt["status"].eq("ok").all()
+    assert (results / "calibration" / "fig3.png").is_file()
+    assert len(list((results / "calibration" / "shear").glob("set_*.parquet"))) == 6
     t5 = pd.read_csv(results / "tables" / "table5.csv")
     assert set(t5["test_design"]) == {"val_2", "val_4"}
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml")
@@ -120,7 +124,7 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     (wd / "config" / "pso.yaml").write_text("models:\n  pknn:\n    pso_iter: 11\n")
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/pso.yaml")
     jobs = _job_counts(res.stdout + res.stderr)
-    assert "run_cosim" not in jobs and "sample" not in jobs and "terrain" not in jobs
+    assert not {"run_cosim", "sample", "terrain", "shear_test", "calibrate_svm"} & set(jobs)
     assert {"fig6_experiment", "table_experiment", "mobility_map", "write_report"} <= set(jobs)
     # a plotting setting redraws the figures only
     (wd / "config" / "dpi.yaml").write_text("figures:\n  dpi: 90\n")

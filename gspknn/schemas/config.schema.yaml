@@ -209,6 +209,75 @@ properties:
         description: MLflow tracking URI.
       experiment: {type: string, minLength: 1, default: gspknn, description: Experiment name.}
 
+  calibration:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >-
+      DEM micro-parameter calibration (section III-B): Latin-hypercube sets of the contact
+      parameters, direct shear tests of each, and the SVM from (c, phi) back to them.
+    properties:
+      n_sets: {type: integer, minimum: 4, default: 80, description: Micro-parameter sets.}
+      n_train:
+        type: integer
+        minimum: 2
+        default: 60
+        description: Sets that train the SVM; the rest test it.
+      pressures_kpa:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        uniqueItems: true
+        default: [25.0, 50.0, 100.0]
+        description: Normal stresses of the shear tests (kPa).
+      ranges:
+        type: object
+        additionalProperties: false
+        description: Uniform ranges [min, max] of the seven micro-parameters (gspknn.dem.params).
+        default:
+          kn: [2.0e+6, 1.0e+7]
+          ks: [5.0e+5, 2.0e+6]
+          bn: [40.0, 250.0]
+          bs: [10.0, 80.0]
+          mu: [0.0, 0.6]
+          mu_r: [0.0, 0.15]
+          cohesion: [0.0, 1.0e+5]
+        properties:
+          kn: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 2, maxItems: 2}
+          ks: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 2, maxItems: 2}
+          bn: {type: array, items: {type: number, minimum: 0}, minItems: 2, maxItems: 2}
+          bs: {type: array, items: {type: number, minimum: 0}, minItems: 2, maxItems: 2}
+          mu: {type: array, items: {type: number, minimum: 0}, minItems: 2, maxItems: 2}
+          mu_r: {type: array, items: {type: number, minimum: 0}, minItems: 2, maxItems: 2}
+          cohesion: {type: array, items: {type: number, minimum: 0}, minItems: 2, maxItems: 2}
+      shear:
+        type: object
+        additionalProperties: false
+        default: {preset: default}
+        description: Shear-box fidelity (gspknn.dem.shear.ShearSettings).
+        properties:
+          preset:
+            type: string
+            enum: [default, quick]
+            default: default
+            description: default (2500 grains, 15 d box) or quick (500 grains, trends only).
+          overrides:
+            type: object
+            default: {}
+            description: ShearSettings fields to change; unknown fields are an error.
+      svm:
+        type: object
+        additionalProperties: false
+        default: {n_iter: 40, cv: 5}
+        description: Hyper-parameter search of the hybrid-kernel SVR.
+        properties:
+          n_iter: {type: integer, minimum: 1, default: 40, description: Random-search draws.}
+          cv: {type: integer, minimum: 2, default: 5, description: Cross-validation folds.}
+      device:
+        type: string
+        default: auto
+        description: Warp device of the DEM runs (auto, cpu, cuda:0, ...).
+
   models:
     type: object
     additionalProperties: false

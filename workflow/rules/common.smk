@@ -76,6 +76,8 @@ def get_final_output():
         rules.plot_fig7.output.png,
         rules.mobility_map.output.classes,
         rules.write_report.output.md,
+        rules.calibrate_svm.output.figure,
+        rules.roundtrip.output.csv,
     ]
 
 

@@ -1,0 +1,182 @@
+"""The calibration campaign of section III-B: micro-parameter design, shear records, the SVM
+fit with its test error, the round trip, and Fig. 3.
+
+Pure functions over DataFrames; the CLI reads and writes the files.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.stats import qmc
+
+from gspknn.calibration.svm import fit_calibration, normalised_mae, predict_micro
+from gspknn.dem import MicroParams
+from gspknn.dem.params import MICRO_NAMES
+from gspknn.dem.shear import ShearSettings, shear_campaign
+from gspknn.dem.solver import DemError
+
+_STREAM_DESIGN, _STREAM_SHEAR, _STREAM_ROUNDTRIP = 31, 32, 33
+#: stiffness-like parameters sampled over a wide range: log10 before normalising for the SVM
+LOG_COLUMNS = ("kn", "ks")
+
+
+def micro_design(ranges: dict[str, list[float]], n: int, seed: int) -> pd.DataFrame:
+    """``n`` micro-parameter sets by Latin hypercube (scipy.stats.qmc) over ``ranges``."""
+    names = [k for k in MICRO_NAMES if k in ranges]
+    missing = sorted(set(MICRO_NAMES) - set(names))
+    if missing:
+        raise ValueError(f"calibration.ranges: missing {missing}")
+    lo = np.array([ranges[k][0] for k in names], dtype=float)
+    hi = np.array([ranges[k][1] for k in names], dtype=float)
+    u = qmc.LatinHypercube(d=len(names), rng=np.random.default_rng([seed, _STREAM_DESIGN])).random(
+        n
+    )
+    df = pd.DataFrame(qmc.scale(u, lo, hi), columns=names)
+    df.insert(0, "set", np.arange(n, dtype=np.int64))
+    return df
+
+
+def shear_settings(params: dict[str, Any]) -> ShearSettings:
+    """The ShearSettings of a ``calibration.shear`` section: a preset plus overrides."""
+    base = ShearSettings.quick() if params.get("preset") == "quick" else ShearSettings()
+    d = base.to_dict()
+    d.update(params.get("overrides", {}))
+    try:
+        return ShearSettings.from_dict(d)
+    except TypeError as exc:
+        raise ValueError(f"calibration.shear.overrides: {exc}") from exc
+
+
+def shear_record(
+    micro: dict[str, float], params: dict[str, Any], seed: int, device: str
+) -> tuple[dict[str, Any], pd.DataFrame]:
+    """Shear tests at the configured pressures and their Mohr-Coulomb fit, as one record.
+
+    A simulation that blows up or overflows its neighbour lists is recorded with status
+    ``failed`` and the reason, and no (c, phi).
+    """
+    mp = MicroParams.from_dict(micro)
+    settings = shear_settings(params["shear"])
+    pressures = [1e3 * p for p in params["pressures_kpa"]]
+    record: dict[str, Any] = {**mp.to_dict(), "seed": seed}
+    try:
+        c, phi, r2, results = shear_campaign(mp, settings, pressures, seed=seed, device=device)
+    except DemError as exc:
+        nan = float("nan")
+        record |= {"c_kpa": nan, "phi_deg": nan, "r2": nan, "status": "failed", "reason": str(exc)}
+        return record, pd.DataFrame()
+    record |= {"c_kpa": c, "phi_deg": phi, "r2": r2, "status": "ok", "reason": ""}  # c in kPa
+    for p, r in zip(params["pressures_kpa"], results, strict=True):
+        record[f"tau_peak_kpa_{p:g}"] = r.tau_peak_pa / 1e3
+        record[f"sigma_peak_kpa_{p:g}"] = r.sigma_at_peak_pa / 1e3
+    record["inertial_number"] = max(r.inertial_number for r in results)
+    record["packing_fraction"] = float(np.mean([r.packing_fraction for r in results]))
+    record["wall_time_s"] = float(sum(r.wall_time_s for r in results))
+    curves = pd.concat([r.to_frame() for r in results], ignore_index=True)
+    return record, curves
+
+
+def fit_svm(
+    table: pd.DataFrame, n_train: int, svm: dict[str, Any], seed: int
+) -> tuple[Any, dict[str, Any]]:
+    """Fit the (c, phi) -> micro SVM on the first ``n_train`` usable sets, test on the rest.
+
+    Returns the calibration and its metrics: the normalised MAE (all parameters scaled to
+    [0, 1] by the training sets, the paper's 0.013) on the train and test sets.
+    """
+    ok = table[table["status"] == "ok"].sort_values("set")
+    if len(ok) < n_train + 1:
+        raise ValueError(
+            f"calibration: {len(ok)} usable shear sets, need more than n_train = {n_train}"
+        )
+    train, test = ok.iloc[:n_train], ok.iloc[n_train:]
+    names = list(MICRO_NAMES)
+    log_cols = tuple(names.index(k) for k in LOG_COLUMNS)
+    cal = fit_calibration(
+        train[["c_kpa", "phi_deg"]].to_numpy(),
+        train[names].to_numpy(),
+        random_state=seed,
+        n_iter=svm["n_iter"],
+        cv=min(svm["cv"], len(train) // 2),
+        log_columns=log_cols,
+    )
+    metrics = {
+        "n_train": len(train),
+        "n_test": len(test),
+        "n_failed": int((table["status"] != "ok").sum()),
+        "nmae_train": normalised_mae(cal, train[["c_kpa", "phi_deg"]], train[names]),
+        "nmae_test": normalised_mae(cal, test[["c_kpa", "phi_deg"]], test[names]),
+        "best_params": cal.best_params,
+    }
+    return cal, metrics
+
+
+def roundtrip(
+    cal: Any, soils: pd.DataFrame, params: dict[str, Any], seed: int, device: str
+) -> pd.DataFrame:
+    """For each soil's mean (c, phi): predict micro-parameters, shear them, compare."""
+    rows = []
+    for i, soil in enumerate(soils.itertuples(index=False)):
+        micro = predict_micro(cal, soil.c_mean_kpa, soil.phi_mean_deg)[0]
+        rec, _ = shear_record(
+            dict(zip(MICRO_NAMES, micro.tolist(), strict=True)),
+            params,
+            seed=int(np.random.default_rng([seed, _STREAM_ROUNDTRIP, i]).integers(2**31)),
+            device=device,
+        )
+        rows.append(
+            {
+                "soil_id": int(soil.soil_id),
+                "c_target_kpa": float(soil.c_mean_kpa),
+                "phi_target_deg": float(soil.phi_mean_deg),
+                "c_kpa": rec["c_kpa"],
+                "phi_deg": rec["phi_deg"],
+                "dc_kpa": rec["c_kpa"] - soil.c_mean_kpa,
+                "dphi_deg": rec["phi_deg"] - soil.phi_mean_deg,
+                "r2": rec["r2"],
+                "status": rec["status"],
+                **{k: float(v) for k, v in zip(MICRO_NAMES, micro, strict=True)},
+            }
+        )
+    out = pd.DataFrame(rows)
+    out["within_goal"] = (out["dc_kpa"].abs() <= 1.0) & (out["dphi_deg"].abs() <= 1.5)
+    return out
+
+
+def fig3(table: pd.DataFrame, highlight: int | None = None) -> Any:
+    """Fig. 3: the band of all fitted Mohr-Coulomb lines, one set's points and line shown."""
+    from matplotlib.figure import Figure
+
+    ok = table[table["status"] == "ok"]
+    sig = np.linspace(0.0, 110.0, 50)
+    lines = np.array([r.c_kpa + sig * math.tan(math.radians(r.phi_deg)) for r in ok.itertuples()])
+    fig = Figure(figsize=(6.5, 4.8), layout="constrained")
+    ax = fig.subplots()
+    if len(lines):
+        ax.fill_between(
+            sig,
+            lines.min(axis=0),
+            lines.max(axis=0),
+            color="0.8",
+            label=f"all {len(lines)} fitted lines",
+        )
+        row = ok.iloc[len(ok) // 2] if highlight is None else ok[ok["set"] == highlight].iloc[0]
+        cols = sorted(c for c in ok.columns if c.startswith("tau_peak_kpa_"))
+        s = [row[c.replace("tau_peak", "sigma_peak")] for c in cols]
+        ax.plot(s, [row[c] for c in cols], "o", color="C3")
+        ax.plot(
+            sig,
+            row.c_kpa + sig * math.tan(math.radians(row.phi_deg)),
+            color="C3",
+            label=f"set {int(row.set)}: c = {row.c_kpa:.1f} kPa, phi = {row.phi_deg:.1f} deg",
+        )
+    ax.set_xlabel("normal stress (kPa)")
+    ax.set_ylabel("peak shear stress (kPa)")
+    ax.set_xlim(0, 110)
+    ax.legend(loc="upper left")
+    ax.set_title("Direct shear: Mohr-Coulomb fits of the calibration sets")
+    return fig

@@ -1,0 +1,95 @@
+# DEM micro-parameter calibration (paper section III-B): Latin-hypercube sets of the contact
+# parameters, one direct-shear job per set (its three pressures inside), the SVM that maps
+# (c, phi) back to the micro-parameters, and the round trip on the Table I soils.
+
+
+rule calibration_design:
+    output:
+        design="results/calibration/micro_sets.parquet",
+    log:
+        "logs/calibration_design.log",
+    conda:
+        "../../envs/gspknn.yaml"
+    params:
+        calibration=cfg_json("calibration"),
+        seed=config["seed"],
+    shell:
+        "gspknn calibration-design --params {params.calibration:q} --seed {params.seed}"
+        " --out {output.design} > {log} 2>&1"
+
+
+rule shear_test:
+    input:
+        design=rules.calibration_design.output.design,
+    output:
+        record="results/calibration/shear/set_{i}.parquet",
+        curves="results/calibration/curves/set_{i}.parquet",
+    log:
+        "logs/shear_test/set_{i}.log",
+    benchmark:
+        "benchmarks/shear_test/set_{i}.tsv"
+    wildcard_constraints:
+        i="[0-9]+",
+    conda:
+        "../../envs/gspknn.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    params:
+        calibration=cfg_json("calibration"),
+        seed=config["seed"],
+    shell:
+        "gspknn shear --design {input.design} --set {wildcards.i}"
+        " --params {params.calibration:q} --seed {params.seed}"
+        " --out {output.record} --curves {output.curves} > {log} 2>&1"
+
+
+rule calibrate_svm:
+    input:
+        records=expand(
+            "results/calibration/shear/set_{i}.parquet",
+            i=range(config["calibration"]["n_sets"]),
+        ),
+    output:
+        table="results/calibration/table.parquet",
+        model="results/calibration/svm.joblib",
+        metrics="results/calibration/metrics.json",
+        figure=report("results/calibration/fig3.png", category="Calibration"),
+    log:
+        "logs/calibrate_svm.log",
+    conda:
+        "../../envs/gspknn.yaml"
+    params:
+        calibration=cfg_json("calibration"),
+        seed=config["seed"],
+    shell:
+        "gspknn calibrate --records {input.records} --params {params.calibration:q}"
+        " --seed {params.seed} --out-table {output.table} --out-model {output.model}"
+        " --out-metrics {output.metrics} --out-figure {output.figure} > {log} 2>&1"
+
+
+rule roundtrip:
+    input:
+        model=rules.calibrate_svm.output.model,
+        soil_table=config["terrain"]["soil_table"],
+    output:
+        csv=report("results/calibration/roundtrip.csv", category="Calibration"),
+    log:
+        "logs/roundtrip.log",
+    conda:
+        "../../envs/gspknn.yaml"
+    threads: 1
+    params:
+        calibration=cfg_json("calibration"),
+        seed=config["seed"],
+    shell:
+        "gspknn roundtrip --model {input.model} --soil-table {input.soil_table}"
+        " --params {params.calibration:q} --seed {params.seed} --out {output.csv} > {log} 2>&1"
+
+
+rule calibration:
+    """Target: the calibration alone (`snakemake -j2 calibration`)."""
+    input:
+        rules.calibrate_svm.output.metrics,
+        rules.roundtrip.output.csv,
