@@ -126,8 +126,7 @@ def add_sample(sub: argparse._SubParsersAction) -> None:
 
 
 def run_sample(args: argparse.Namespace) -> None:
-    from gspknn.config import content_hash
-    from gspknn.io import InputError, read_parquet, write_parquet, write_text
+    from gspknn.io import InputError, frame_id, read_parquet, write_parquet, write_text
     from gspknn.sampling import design_names, fit_soil_gaussians, sample_designs
     from gspknn.terrain import RASTER_COLUMNS
     from gspknn.tracking import tracked_run
@@ -147,7 +146,7 @@ def run_sample(args: argparse.Namespace) -> None:
         raise InputError(f"{args.rasters}: missing column(s) {missing}")
     designs = sample_designs(rasters, sampling, simulator, args.seed)
     fits = fit_soil_gaussians(rasters)
-    dataset_id = content_hash(rasters.round(10).to_dict(orient="list"))
+    dataset_id = frame_id(rasters)
     for name, df in designs.items():
         write_parquet(df, wanted[name], **{"gspknn.rasters_id": dataset_id})
         log.info("%s: %d terrains", name, len(df))
@@ -429,18 +428,15 @@ def add_experiment(sub: argparse._SubParsersAction) -> None:
 
 
 def run_experiment(args: argparse.Namespace) -> None:
-    from gspknn.config import content_hash
     from gspknn.evaluation import experiments as ex
-    from gspknn.io import write_parquet
+    from gspknn.io import frame_id, write_parquet
 
     ev, models = _evaluation_params(args)
     tracking = validate_section("tracking", args.tracking)
     data = _read_datasets(args.dataset)
     train = {k: v for k, v in data.items() if not k.startswith("val_")}
     val = sorted((k for k in data if k.startswith("val_")), key=ex.design_size)
-    ids = {
-        k: content_hash(v[["terrain_id", "v_kmh"]].to_dict(orient="list")) for k, v in data.items()
-    }
+    ids = {k: frame_id(v[["terrain_id", "v_kmh", "status"]]) for k, v in data.items()}
     on_fit = ex.mlflow_fit_logger(tracking, dataset_ids=ids)
     common = {
         "speed_range": ev["speed_range_kmh"],
@@ -519,10 +515,16 @@ def add_mobility_map(sub: argparse._SubParsersAction) -> None:
 def run_mobility_map(args: argparse.Namespace) -> None:
     import joblib
 
-    from gspknn.config import content_hash
     from gspknn.evaluation import experiments as ex
     from gspknn.evaluation.maps import write_map_geotiffs
-    from gspknn.io import atomic_path, parquet_metadata, read_parquet, write_json, write_parquet
+    from gspknn.io import (
+        atomic_path,
+        frame_id,
+        parquet_metadata,
+        read_parquet,
+        write_json,
+        write_parquet,
+    )
     from gspknn.terrain import terrain_from_frame
     from gspknn.tracking import tracked_run
 
@@ -558,7 +560,7 @@ def run_mobility_map(args: argparse.Namespace) -> None:
     write_parquet(predictions, args.out_predictions)
     write_map_geotiffs(predictions, geometry, args.out_class, args.out_speed)
     write_json(timing, args.out_timing)
-    dataset_id = content_hash(dataset[["terrain_id", "v_kmh"]].to_dict(orient="list"))
+    dataset_id = frame_id(dataset[["terrain_id", "v_kmh", "status"]])
     with tracked_run(
         tracking,
         f"map {name} {model_name}",

@@ -73,6 +73,15 @@ def parquet_metadata(path: str | os.PathLike[str]) -> dict[str, str]:
     return {k.decode(): v.decode() for k, v in meta.items() if k != b"pandas"}
 
 
+def frame_id(df: pd.DataFrame, length: int = 16) -> str:
+    """A content id of a table's values (NaN allowed), independent of its index."""
+    import hashlib
+
+    digest = pd.util.hash_pandas_object(df, index=False).to_numpy().tobytes()
+    cols = ",".join(map(str, df.columns)).encode()
+    return hashlib.sha256(cols + digest).hexdigest()[:length]
+
+
 def write_json(obj: Any, path: str | os.PathLike[str]) -> None:
     """Write ``obj`` as sorted, indented JSON atomically."""
     with atomic_path(path) as tmp:

@@ -19,7 +19,8 @@ PARAMS = json.dumps(
 
 def _write(tmp_path, name: str, n: int, method: str) -> str:
     path = tmp_path / f"{name}.parquet"
-    synthetic_design(name, synthetic_sequence(method, n, 1), n).to_parquet(path)
+    # one run failed (v_kmh NaN): left out of the fits, and it must not break the dataset id
+    synthetic_design(name, synthetic_sequence(method, n, 1), n, failed=(1,)).to_parquet(path)
     return f"{name}={path}"
 
 
@@ -91,7 +92,7 @@ def test_table5_needs_validation_sets_and_datasets_are_checked(tmp_path, capsys)
     ]
     assert main(args) == 0
     t5 = pd.read_parquet(out)
-    assert set(t5["test_design"]) == {"val_10"} and t5["n_test"].eq(10).all()
+    assert set(t5["test_design"]) == {"val_10"} and t5["n_test"].eq(9).all()
     not_a_dataset = tmp_path / "rasters.parquet"
     pd.DataFrame({"id": [1], "c_kpa": [5.0]}).to_parquet(not_a_dataset)
     args = [
