@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any
 
 # Seconds per co-simulation job (process start included) when no earlier run has been timed:
-# measured on the project's 2-core CPU machine (README, Performance).
-DEFAULT_SECONDS_PER_RUN = {"rigid": 2.5, "bekker": 2.0, "dem": 10.0}
+# measured on the project's 2-core CPU machine under load (README, Performance).
+DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.3}
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:

@@ -31,6 +31,8 @@ def test_shipped_configs_validate(default_config, quick_config) -> None:
         (("terrain", "parameter_correlation_m"), 0, "terrain.parameter_correlation_m"),
         (("seed",), -1, "seed"),
         (("tracking", "enabled"), "yes", "tracking.enabled"),
+        (("cosim", "terrain"), "dem", "cosim.terrain"),
+        (("evaluation", "speed_range_kmh"), [80.0, 0.0], "evaluation.speed_range_kmh"),
     ],
 )
 def test_bad_value_names_the_field(path, value, field) -> None:
