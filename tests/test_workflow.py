@@ -144,3 +144,48 @@ def _job_counts(dry_run_output: str) -> dict[str, int]:
         if parts[0] != "total":
             out[parts[0]] = int(parts[1])
     return out
+
+
+def test_sigkill_mid_campaign_then_resume(tmp_path) -> None:
+    """Kill the campaign with SIGKILL during the co-simulations; after Snakemake's own
+    `--unlock` (a killed process cannot release its lock) the rerun completes it, repeats no
+    finished co-simulation and leaves every Parquet readable."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import pyarrow.parquet as pq
+
+    wd = copy_workflow(tmp_path)
+    (wd / "config" / "tiny.yaml").write_text(
+        "sampling:\n  sizes: [3, 6]\n  validation_sizes: [2, 4]\ntracking:\n  enabled: false\n"
+    )
+    args = ["-j2", "datasets", "--configfile", "config/quick.yaml", "config/tiny.yaml"]
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "snakemake", *args],
+        cwd=wd,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    cosim = wd / "results" / "cosim"
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(cosim.glob("t*.parquet"))) < 4:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = {p.name: p.stat().st_mtime_ns for p in cosim.glob("t*.parquet")}
+    assert 4 <= len(before) < 3 * 6 + 4, "the kill should land in the middle of the campaign"
+    assert run_snakemake(wd, "--unlock", *args[1:]).returncode == 0
+    res = run_snakemake(wd, *args)
+    assert res.returncode == 0, res.stdout + res.stderr
+    after = {p.name: p.stat().st_mtime_ns for p in cosim.glob("t*.parquet")}
+    assert len(after) == 3 * 6 + 4
+    assert all(after[name] == mtime for name, mtime in before.items())  # none repeated
+    for path in (wd / "results").rglob("*.parquet"):
+        pq.read_table(path)  # every Parquet is whole
