@@ -97,9 +97,7 @@ rule write_report:
         tables=" ".join(
             f"--table {TABLE_KINDS[t]}=results/tables/{t}.csv" for t in TABLE_KINDS
         ),
-        datasets=" ".join(
-            f"--dataset {d}=results/datasets/{d}.parquet" for d in DESIGNS
-        ),
+        datasets=_dataset_args(DESIGNS),
         figures=" ".join(
             f"--figure fig{i}=results/figures/fig{i}.png" for i in (5, 6, 7)
         ),
