@@ -261,6 +261,7 @@ def add_roundtrip(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
     p.add_argument("--seed", type=int, required=True, help="Master seed.")
     p.add_argument("--device", default=None, help="Override the config's Warp device.")
+    p.add_argument("--jobs", type=int, default=1, help="Soils sheared in parallel processes.")
     p.add_argument("--out", type=Path, required=True, help="roundtrip.csv to write.")
     p.set_defaults(func=run_roundtrip)
 
@@ -274,9 +275,12 @@ def run_roundtrip(args: argparse.Namespace) -> None:
     params = validate_section("calibration", args.params)
     if not args.model.is_file():
         raise InputError(f"calibration model {args.model}: file not found (run the calibration)")
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     cal = load_calibration(args.model)
     soils = read_soil_table(args.soil_table)
-    table = roundtrip(cal, soils, params, args.seed, args.device or params["device"])
+    device = args.device or params["device"]
+    table = roundtrip(cal, soils, params, args.seed, device, n_jobs=args.jobs)
     write_text(table.to_csv(index=False, float_format="%.4g"), args.out)
     log.info(
         "round trip:\n%s",

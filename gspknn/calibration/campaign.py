@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from joblib import Parallel, delayed
 from scipy.stats import qmc
 
 from gspknn.calibration.svm import fit_calibration, normalised_mae, predict_micro
@@ -116,18 +117,35 @@ def fit_svm(
 
 
 def roundtrip(
-    cal: Any, soils: pd.DataFrame, params: dict[str, Any], seed: int, device: str
+    cal: Any,
+    soils: pd.DataFrame,
+    params: dict[str, Any],
+    seed: int,
+    device: str,
+    n_jobs: int = 1,
 ) -> pd.DataFrame:
-    """For each soil's mean (c, phi): predict micro-parameters, shear them, compare."""
-    rows = []
-    for i, soil in enumerate(soils.itertuples(index=False)):
-        micro = predict_micro(cal, soil.c_mean_kpa, soil.phi_mean_deg)[0]
-        rec, _ = shear_record(
-            dict(zip(MICRO_NAMES, micro.tolist(), strict=True)),
-            params,
-            seed=int(np.random.default_rng([seed, _STREAM_ROUNDTRIP, i]).integers(2**31)),
-            device=device,
+    """For each soil's mean (c, phi): predict micro-parameters, shear them, compare.
+
+    The soils are independent shear campaigns, each with its own seed stream, so ``n_jobs``
+    worker processes (joblib) give the same table as one.
+    """
+    micros = [
+        predict_micro(cal, soil.c_mean_kpa, soil.phi_mean_deg)[0]
+        for soil in soils.itertuples(index=False)
+    ]
+    seeds = [
+        int(np.random.default_rng([seed, _STREAM_ROUNDTRIP, i]).integers(2**31))
+        for i in range(len(soils))
+    ]
+    jobs = [
+        delayed(shear_record)(
+            dict(zip(MICRO_NAMES, m.tolist(), strict=True)), params, seed=sd, device=device
         )
+        for m, sd in zip(micros, seeds, strict=True)
+    ]
+    records = Parallel(n_jobs=n_jobs)(jobs)
+    rows = []
+    for soil, micro, (rec, _) in zip(soils.itertuples(index=False), micros, records, strict=True):
         rows.append(
             {
                 "soil_id": int(soil.soil_id),

@@ -79,13 +79,14 @@ rule roundtrip:
         "logs/roundtrip.log",
     conda:
         "../../envs/gspknn.yaml"
-    threads: 1
+    threads: 5  # one process per Table I soil, capped by --cores
     params:
         calibration=cfg_json("calibration"),
         seed=config["seed"],
     shell:
         "gspknn roundtrip --model {input.model} --soil-table {input.soil_table}"
-        " --params {params.calibration:q} --seed {params.seed} --out {output.csv} > {log} 2>&1"
+        " --params {params.calibration:q} --seed {params.seed} --jobs {threads}"
+        " --out {output.csv} > {log} 2>&1"
 
 
 rule calibration:
