@@ -63,9 +63,10 @@ calibration:
 
 # Simulator settings that affect a co-simulation's result; they enter every terrain id.
 cosim:
-  terrain: bekker                # rigid | bekker | dem (dem joins with the DEM engine)
+  terrain: bekker                # rigid | bekker | dem (Warp DEM; needs the calibration)
   settings: {}                   # protocol: dt, t_max, steady_threshold, steady_window, ...
   vehicle: {}                    # overrides of the HMMWV parameters (Chrono's by default)
+  dem: {}                        # DEM terrain fidelity (gspknn.cosim.dem_terrain defaults)
 
 # MLflow tracking on a SQLite store under results/ (no server).
 tracking:

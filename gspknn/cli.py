@@ -312,6 +312,12 @@ def add_cosim(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="Expected content id; the run refuses parameters that hash to another id.",
     )
+    p.add_argument(
+        "--model",
+        type=Path,
+        default=None,
+        help="Calibration SVM (joblib): needed by --terrain dem.",
+    )
     p.add_argument("--out", type=Path, default=None, help="Parquet record to write.")
     p.add_argument("--trajectory", type=Path, default=None, help="Trajectory Parquet to write.")
     p.add_argument("--plot", type=Path, default=None, help="Trajectory plot (PNG) to write.")
@@ -334,8 +340,35 @@ def run_cosim(args: argparse.Namespace) -> None:
         raise ConfigError(
             f"--terrain-id {args.terrain_id}: the given terrain and cosim settings hash to {tid}"
         )
+    calibration = None
+    if params["terrain"] == "dem":
+        from gspknn.calibration import load_calibration
+        from gspknn.io import InputError
+
+        if args.model is None:
+            raise InputError("--model: the dem terrain needs the calibration model (svm.joblib)")
+        if not args.model.is_file():
+            raise InputError(
+                f"calibration model {args.model}: file not found (run the calibration)"
+            )
+        try:
+            calibration = load_calibration(args.model)
+        except Exception as exc:  # a truncated or foreign pickle
+            raise InputError(f"calibration model {args.model}: unreadable ({exc})") from exc
     want_traj = args.trajectory is not None or args.plot is not None
-    record, trajectory = cosimulate(args.c, args.phi, args.slope, params, trajectory=want_traj)
+
+    def progress(t: float, v: float) -> None:
+        print(f"\r  t = {t:6.1f} s  v = {3.6 * v:5.1f} km/h", end="", file=sys.stderr, flush=True)
+
+    record, trajectory = cosimulate(
+        args.c,
+        args.phi,
+        args.slope,
+        params,
+        trajectory=want_traj,
+        calibration=calibration,
+        progress=progress if params["terrain"] == "dem" and sys.stderr.isatty() else None,
+    )
     row = {"terrain_id": tid, **record}
     if args.out:
         write_parquet(pd.DataFrame([row]), args.out)

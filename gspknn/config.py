@@ -90,11 +90,6 @@ def _semantic_errors(section: str, node: Any) -> list[str]:
                 errors.append(f"calibration.ranges.{key}: range must be [min, max], got {pair}")
         if node.get("n_train", 0) >= node.get("n_sets", 1):
             errors.append("calibration.n_train: must be smaller than calibration.n_sets")
-    if section == "cosim" and node.get("terrain") == "dem":
-        errors.append(
-            "cosim.terrain: the DEM wheel-soil terrain is not in the co-simulation yet "
-            "(use bekker or rigid)"
-        )
     if section == "evaluation":
         _ordered_pair(errors, node.get("speed_range_kmh"), "evaluation.speed_range_kmh")
     if section == "terrain" and node.get("source") == "geotiff":

@@ -31,7 +31,7 @@ def test_shipped_configs_validate(default_config, quick_config) -> None:
         (("terrain", "parameter_correlation_m"), 0, "terrain.parameter_correlation_m"),
         (("seed",), -1, "seed"),
         (("tracking", "enabled"), "yes", "tracking.enabled"),
-        (("cosim", "terrain"), "dem", "cosim.terrain"),
+        (("cosim", "dem"), {"radius": -0.02}, "cosim.dem.radius"),
         (("evaluation", "speed_range_kmh"), [80.0, 0.0], "evaluation.speed_range_kmh"),
     ],
 )

@@ -145,6 +145,7 @@ def simulate(
     terrain_kind: str = "custom",
     c_kpa: float = float("nan"),
     phi_deg: float = float("nan"),
+    progress: Any = None,
 ) -> RunRecord:
     """Run the v_max protocol for one vehicle on one terrain object (any ``Terrain``).
 
@@ -152,7 +153,9 @@ def simulate(
     ``terrain.contact`` -> powertrain (throttle, gear, wheel torques) -> suspension forces and
     drag -> ABA with the wrenches as external forces -> ``terrain.step(dt)``. The vehicle starts
     at rest with each wheel at ``terrain.rest_height`` of its static load times cos(theta).
-    ``wall_time`` covers the model build and the loop.
+    ``wall_time`` covers the model build and the loop. ``progress(t, v)`` (optional) is called
+    once per simulated second. A terrain error of one of ``terrain.failure_types`` (a DEM blow-up)
+    ends the run with status ``failed`` and the error as its reason.
     """
     wall0 = time.perf_counter()
     st = settings or CosimSettings()
@@ -181,6 +184,7 @@ def simulate(
     traj_every = max(1, round(st.trajectory_interval / dt))
     n_window = max(3, round(st.steady_window / (every * dt)))
     n_steps = round(st.t_max / dt)
+    progress_every = max(1, round(1.0 / dt))
     ts, vs, slips, sinks = [], [], [], []
     traj: list[tuple[float, ...]] = []
     state_seen, t_last_shift = pt.state, -math.inf
@@ -191,11 +195,16 @@ def simulate(
     vx = 0.0
     rc = np.eye(3)
     # a diverging run is caught by the finiteness check below and recorded as failed
+    failures = getattr(terrain, "failure_types", ())
     with np.errstate(invalid="ignore", over="ignore"):
         for step in range(1, n_steps + 1):
             t = (step - 1) * dt
             pos, rot, lin, ang, rc = wheel_states(vm, q, v)
-            wrench = terrain.contact(WheelKinematics(pos, rot, lin, ang))
+            try:
+                wrench = terrain.contact(WheelKinematics(pos, rot, lin, ang))
+            except failures as exc:  # a terrain that blew up: a failed run, never a number
+                status, reason = "failed", f"terrain: {exc}"
+                break
             vx = float(rc[0] @ v[:3])
             throttle = throttle_of(t, vx)
             t_wheel = pt.step(t, dt, throttle, v[iv_w])
@@ -214,7 +223,13 @@ def simulate(
             for k, j in enumerate(wheels):
                 fext[j] = pin.Force(f_loc[k], m_loc[k])
             q, v, _ = step_dynamics(vm, data, q, v, tau, fext, dt)
-            terrain.step(dt)
+            try:
+                terrain.step(dt)
+            except failures as exc:
+                status, reason = "failed", f"terrain: {exc}"
+                break
+            if progress is not None and step % progress_every == 0:
+                progress(t + dt, vx)
             if step % every == 0:
                 ts.append(t + dt)
                 vs.append(vx)
@@ -290,19 +305,48 @@ def simulate_vmax(
     vehicle: HMMWVParams | dict[str, Any] | None = None,
     terrain_params: RigidParams | WongReeceParams | None = None,
     pressure_sinkage: dict[str, float] | None = None,
+    micro: Any = None,
+    dem: dict[str, Any] | None = None,
+    seed: int = 0,
+    progress: Any = None,
 ) -> RunRecord:
     """Maximum attainable speed of the HMMWV on one terrain: the single entry point.
 
     ``terrain``: ``rigid`` (ignores c and phi) or ``bekker`` (Wong-Reece wheel with
     Janosi-Hanamoto shear on the Mohr-Coulomb strength (c, phi), and Reece's pressure-sinkage
     with the terrain's own cohesion, ``BekkerSoil.from_c_phi``, overridable by
-    ``pressure_sinkage``). ``settings`` and ``vehicle`` may be dataclasses or JSON-like dicts.
+    ``pressure_sinkage``) or ``dem`` (the Warp DEM soil with a moving patch under each wheel,
+    ``gspknn.cosim.dem_terrain``: ``micro`` are the terrain's calibrated micro-parameters,
+    ``dem`` its fidelity settings, ``seed`` the particle generation's). ``settings`` and
+    ``vehicle`` may be dataclasses or JSON-like dicts.
     """
     st = settings if isinstance(settings, CosimSettings) else CosimSettings.from_dict(settings)
     p = vehicle if isinstance(vehicle, HMMWVParams) else HMMWVParams.from_dict(vehicle or {})
     geom = WheelGeometry(p.tire_radius, p.tire_width)
-    terr = make_terrain(terrain, geom, c_kpa, phi_deg, terrain_params, 4, pressure_sinkage)
-    return simulate(slope_deg, terr, p, st, terrain_kind=terrain, c_kpa=c_kpa, phi_deg=phi_deg)
+    if terrain == "dem":
+        from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings
+
+        if micro is None:
+            raise ValueError("the dem terrain needs the terrain's micro-parameters (micro=)")
+        terr: Terrain = DemTerrain(
+            geom, micro, slope_deg, DemTerrainSettings.from_dict(dem), dt=st.dt, seed=seed
+        )
+    else:
+        terr = make_terrain(terrain, geom, c_kpa, phi_deg, terrain_params, 4, pressure_sinkage)
+    rec = simulate(
+        slope_deg,
+        terr,
+        p,
+        st,
+        terrain_kind=terrain,
+        c_kpa=c_kpa,
+        phi_deg=phi_deg,
+        progress=progress,
+    )
+    if terrain == "dem":
+        rec.particles = terr.stats.particles  # type: ignore[attr-defined]
+        rec.device = terr.solver.device if terr.solver is not None else "n/a"  # type: ignore
+    return rec
 
 
 class TractionLimitError(ValueError):

@@ -20,12 +20,20 @@ USABLE = ("ok", "immobilised")  # statuses whose speed is a real outcome (0 when
 
 
 def cosimulate(
-    c_kpa: float, phi_deg: float, slope_deg: float, params: dict[str, Any], trajectory: bool = False
+    c_kpa: float,
+    phi_deg: float,
+    slope_deg: float,
+    params: dict[str, Any],
+    trajectory: bool = False,
+    calibration: Any = None,
+    progress: Any = None,
 ) -> tuple[dict[str, Any], pd.DataFrame | None]:
     """Run one co-simulation; returns the flat run record and, if asked, the trajectory.
 
     The record carries ``v_kmh`` (the maximum attainable speed in km/h, 0 for an immobilised
-    vehicle, NaN for a run that failed or timed out) beside the simulator's own fields.
+    vehicle, NaN for a run that failed or timed out) beside the simulator's own fields. The
+    ``dem`` terrain needs ``calibration`` (the SVM of section III-B): its micro-parameters for
+    the terrain's (c, phi) are recorded with the run.
     """
     from gspknn.cosim.run import CosimSettings, simulate_vmax
     from gspknn.vehicle.hmmwv import HMMWVParams
@@ -43,10 +51,36 @@ def cosimulate(
         vehicle = HMMWVParams.from_dict(params.get("vehicle", {}))
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"cosim: {exc}") from exc
-    record = simulate_vmax(
-        c_kpa, phi_deg, slope_deg, terrain=params["terrain"], settings=settings, vehicle=vehicle
-    )
-    out = record.to_dict()
+    micro_fields: dict[str, float] = {}
+    micro = None
+    if params["terrain"] == "dem":
+        from gspknn.calibration.svm import predict_micro
+        from gspknn.dem import MicroParams
+        from gspknn.dem.params import MICRO_NAMES
+
+        if calibration is None:
+            raise ConfigError("cosim.terrain dem: the calibration model (--model) is required")
+        values = predict_micro(calibration, c_kpa, phi_deg)[0]
+        micro_fields = {f"micro_{k}": float(v) for k, v in zip(MICRO_NAMES, values, strict=True)}
+        try:
+            micro = MicroParams.from_dict(dict(zip(MICRO_NAMES, values.tolist(), strict=True)))
+        except ValueError as exc:
+            raise ConfigError(f"calibration model: predicted micro-parameters: {exc}") from exc
+    try:
+        record = simulate_vmax(
+            c_kpa,
+            phi_deg,
+            slope_deg,
+            terrain=params["terrain"],
+            settings=settings,
+            vehicle=vehicle,
+            micro=micro,
+            dem=params.get("dem", {}),
+            progress=progress,
+        )
+    except TypeError as exc:  # unknown cosim.dem keys
+        raise ConfigError(f"cosim: {exc}") from exc
+    out = {**record.to_dict(), **micro_fields}
     out["v_kmh"] = out["v_max"] * MS_TO_KMH if out["status"] in USABLE else float("nan")
     return out, record.trajectory
 

@@ -864,6 +864,80 @@ class DemSolver:
             self._set_row(self.body_q, b, _quat_normalised(rotation).astype(np.float32))
         self._need_rebuild = True
 
+    def set_body_states(
+        self,
+        bodies: Sequence[int],
+        position: np.ndarray,
+        rotation: np.ndarray,
+        velocity: np.ndarray,
+        angular_velocity: np.ndarray,
+    ) -> None:
+        """Prescribe pose (quaternions x, y, z, w) and twist of several bodies at once, between
+        steps, without a neighbour rebuild: the jump from each body's integrated pose is added
+        to its skin budget, so a large jump schedules the rebuild through the guard."""
+        idx = np.asarray(bodies, dtype=np.int64)
+        pos = np.asarray(position, np.float64).reshape(len(idx), 3)
+        host_x = self.body_x.numpy().astype(np.float64)
+        disp = self.body_disp.numpy().copy()
+        disp[idx] += np.linalg.norm(pos - host_x[idx], axis=1)
+        for arr, val in (
+            (self.body_x, pos),
+            (self.body_q, np.asarray(rotation, np.float64).reshape(len(idx), 4)),
+            (self.body_v_set, np.asarray(velocity, np.float64).reshape(len(idx), 3)),
+            (self.body_vel, np.asarray(velocity, np.float64).reshape(len(idx), 3)),
+            (self.body_omega, np.asarray(angular_velocity, np.float64).reshape(len(idx), 3)),
+        ):
+            host = arr.numpy().copy()
+            host[idx] = val
+            arr.assign(host.astype(np.float32))
+        self.body_disp.assign(disp)
+        if float(disp[idx].max()) > self.settings.rebuild_fraction * self.max_body_disp:
+            self._need_rebuild = True
+
+    def relocate_particles(
+        self,
+        positions: np.ndarray,
+        moved: np.ndarray | None = None,
+        radii: np.ndarray | None = None,
+    ) -> None:
+        """Replace all particle positions (between steps). The particles flagged in ``moved``
+        (boolean, or indices) are re-seeded: velocities and spins set to zero and every contact
+        history that involves them cleared. ``radii`` (all particles) may give re-seeded grains
+        new sizes (masses follow; none below the current smallest radius, so the time step stays
+        stable). The neighbour list is rebuilt before the next step."""
+        x = np.asarray(positions, dtype=np.float64)
+        if x.shape != (self.n, 3) or not np.isfinite(x).all():
+            raise ValueError(f"positions must be a finite ({self.n}, 3) array, got {x.shape}")
+        if radii is not None:
+            r = np.asarray(radii, dtype=np.float64)
+            if r.shape != (self.n,) or r.min() < self.radii.min() or r.max() > self.r_max:
+                raise ValueError("new radii must lie within the current radius range")
+            self.radii = r.copy()
+            self.masses = particle_masses(r, self.density)
+            self.total_mass = float(self.masses.sum())
+            self.r.assign(r.astype(np.float32))
+            self.mass.assign(self.masses.astype(np.float32))
+            self.inv_mass.assign((1.0 / self.masses).astype(np.float32))
+            self.inv_inertia.assign((1.0 / (0.4 * self.masses * r**2)).astype(np.float32))
+        self.x.assign(x.astype(np.float32))
+        if moved is not None:
+            mask = np.zeros(self.n, dtype=bool)
+            mask[np.asarray(moved)] = True
+            if mask.any():
+                v, w = self.velocities(), self.angular_velocities()
+                v[mask] = 0.0
+                w[mask] = 0.0
+                self.set_velocities(v, w)
+                cur = self._cur
+                nbr = self.nbr[cur].numpy()
+                ids = np.where(mask)[0]
+                clear = np.isin(nbr, ids) | mask[None, :]
+                for hist in (self.ht[cur], self.hr[cur]):
+                    h = hist.numpy().copy()
+                    h[clear] = 0.0
+                    hist.assign(h)
+        self._need_rebuild = True
+
     def body_positions(self) -> np.ndarray:
         return self.body_x.numpy()[: self.nb].astype(np.float64)
 

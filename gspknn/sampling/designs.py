@@ -58,8 +58,11 @@ def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[s
     :data:`gspknn.config.SIMULATOR_VERSION` (the version of the models that simulate it).
 
     Parameters are rounded to 10 significant digits first, so an id does not hinge on the
-    last bit of a float.
+    last bit of a float. The DEM fidelity section (``dem``) enters only the ids of DEM runs: a
+    DEM setting must not rerun rigid or Bekker-Wong co-simulations.
     """
+    if simulator.get("terrain") != "dem":
+        simulator = {k: v for k, v in simulator.items() if k != "dem"}
     physics = {
         k: float(f"{v:.10g}")
         for k, v in (("c_kpa", c_kpa), ("phi_deg", phi_deg), ("slope_deg", slope_deg))

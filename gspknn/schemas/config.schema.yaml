@@ -195,6 +195,18 @@ properties:
         description: >-
           Overrides of the HMMWV parameters (gspknn.vehicle.hmmwv.HMMWVParams, Chrono's
           values by default); unknown keys are an error.
+      dem:
+        type: object
+        default: {}
+        description: >-
+          Fidelity of the DEM terrain (gspknn.cosim.dem_terrain.DemTerrainSettings: radius,
+          patch_length, depth, shift, lead, device, ...); unknown keys are an error.
+        properties:
+          radius: {type: number, exclusiveMinimum: 0}
+          density: {type: number, exclusiveMinimum: 0}
+          patch_length: {type: number, exclusiveMinimum: 0}
+          depth: {type: number, exclusiveMinimum: 0}
+          device: {type: string, minLength: 1}
 
   tracking:
     type: object

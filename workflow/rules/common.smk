@@ -105,6 +105,13 @@ def design_runs(wildcards):
 _TERRAINS = {}
 
 
+def cosim_inputs(wildcards):
+    """The calibration SVM is an input of every DEM co-simulation (its micro-parameters)."""
+    if config["cosim"]["terrain"] == "dem":
+        return {"model": "results/calibration/svm.joblib"}
+    return {}
+
+
 def terrain_parameters(terrain_id):
     """(c, phi, slope) of a terrain id, looked up in the manifests (not an input of the job:
     a rewritten manifest must not rerun simulations whose terrain did not change)."""

@@ -8,6 +8,8 @@ wildcard_constraints:
 
 
 rule run_cosim:
+    input:
+        unpack(cosim_inputs),
     output:
         record="results/cosim/{terrain_id}.parquet",
     log:
@@ -25,9 +27,13 @@ rule run_cosim:
         phi=lambda w: terrain_parameters(w.terrain_id)["phi_deg"],
         slope=lambda w: terrain_parameters(w.terrain_id)["slope_deg"],
         cosim=cfg_json("cosim"),
+        model=lambda w, input: (
+            f"--model {input.model}" if "model" in input.keys() else ""
+        ),
     shell:
         "gspknn cosim --terrain-id {wildcards.terrain_id} --c {params.c} --phi {params.phi}"
-        " --slope {params.slope} --params {params.cosim:q} --out {output.record} > {log} 2>&1"
+        " --slope {params.slope} --params {params.cosim:q} {params.model}"
+        " --out {output.record} > {log} 2>&1"
 
 
 rule collect_dataset:

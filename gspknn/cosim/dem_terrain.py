@@ -1,0 +1,418 @@
+"""The Warp DEM soil as a co-simulation terrain: a moving particle patch under each wheel.
+
+Each wheel rolls on its own bed of spheres (the calibrated micro-parameters of the terrain's
+(c, phi), ``gspknn.calibration``): a box of length ``patch_length`` along the driving direction,
+``tyre width + 2 margin`` wide and ``depth`` deep, with a rough floor and frictionless walls. The
+wheel is a rigid cylinder body of the DEM solver whose pose and twist are prescribed from the
+vehicle at every exchange step; the force and torque the particles exert on it, averaged over
+the DEM substeps of the exchange step, are returned to the vehicle (explicit co-simulation with
+a one-step lag, as in Chrono's terrain nodes). All four patches live in one ``DemSolver``, side
+by side in the solver's frame.
+
+Moving patch (after Chrono's granular terrain): each patch works in its own local frame, world
+= local + T_k, so float32 positions stay small however far the vehicle drives. When a wheel's
+centre comes within ``lead`` of its patch front, the patch moves forward by ``shift``: the local
+frame is translated (every particle's local x decreases by ``shift``) and as many of the rearmost
+particles (the rut the wheel has left) are re-seeded, at rest and with cleared contact
+histories, into the vacated front slab, at the positions of a fresh settled slab cut from the
+initial bed (those that would overlap the existing front are dropped, so the count moved per
+shift varies but the total is conserved). Particles thrown out of the box are re-seeded above
+the front of their patch. The patch and particle counts never change; re-seeded grains take the
+sizes of the fresh slab's grains, so the mass changes only by the size sampling.
+
+The bed is generated on a jittered lattice, settled under gravity normal to the bed with a low
+preparation friction and no cohesion (as the shear samples), its surface moved to z = 0, and the
+terrain's micro-parameters switched on with gravity rotated by the slope; a short relaxation
+lets the cohesive bonds form before the vehicle arrives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from gspknn.cosim.terrains import WheelGeometry, WheelKinematics, WheelWrench, kinematic_slip
+
+_G = 9.81
+
+
+@dataclass(frozen=True)
+class DemTerrainSettings:
+    """Fidelity of the DEM terrain (JSON-friendly; ``cosim.dem`` in the config)."""
+
+    radius: float = 0.02  # m, mean grain radius (Chrono's granular terrain node)
+    radius_spread: float = 0.2  # radii uniform in r (1 +- spread)
+    density: float = 2500.0  # kg/m^3
+    patch_length: float = 1.6  # m along the driving direction
+    margin: float = 0.1  # m between the tyre's side and the patch's side wall
+    depth: float = 0.24  # m, settled bed depth
+    shift: float = 0.3  # m, patch move
+    lead: float = 0.6  # m, shift once the wheel centre is this close to the patch front
+    behind: float = 0.5  # m, the wheel centre's initial distance from the patch's rear wall
+    wheel_friction: float = 0.8  # tyre-grain sliding friction
+    settle_time: float = 1.0  # s, cap of the gravity deposition
+    relax_time: float = 0.05  # s with the terrain's parameters before the vehicle arrives
+    skin: float = 0.6  # Verlet skin, fraction of the mean radius
+    max_speed: float = 60.0  # m/s, grains thrown faster stop the run (blow-up guard)
+    max_wheel_speed: float = 25.0  # m/s, sets the DEM steps per exchange step (skin budget)
+    dt_fraction: float = 0.5  # DEM step as a fraction of the critical step
+    device: str = "auto"  # Warp device
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "density", "patch_length", "depth", "shift", "lead", "behind"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"cosim.dem.{name} must be positive, got {getattr(self, name)}")
+        if self.margin < 0.0 or self.wheel_friction < 0.0:
+            raise ValueError("cosim.dem.margin and cosim.dem.wheel_friction must be >= 0")
+        if self.lead + self.behind + self.shift > self.patch_length:
+            raise ValueError(
+                "cosim.dem: lead + behind + shift must not exceed patch_length "
+                f"({self.lead} + {self.behind} + {self.shift} > {self.patch_length})"
+            )
+        if self.depth < 4.0 * self.radius:
+            raise ValueError("cosim.dem.depth must be at least two grain diameters")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None) -> DemTerrainSettings:
+        d = dict(d or {})
+        bad = set(d) - {f.name for f in fields(cls)}
+        if bad:
+            raise TypeError(f"unknown cosim.dem settings: {sorted(bad)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices -> (n, 4) quaternions (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rot).as_quat()
+
+
+@dataclass
+class _Patch:
+    offset: np.ndarray  # T_k: world = solver + offset (x and y; z = 0)
+    y0: float  # solver-frame y of the patch's side wall y0
+    idx: np.ndarray  # particle indices of this patch
+    shifts: int = 0
+
+
+@dataclass
+class DemTerrainStats:
+    """Counters of a DEM terrain run."""
+
+    particles: int = 0
+    dem_steps: int = 0
+    rebuilds: int = 0
+    shifts: int = 0
+    reseeded: int = 0
+    escaped: int = 0
+    dt_dem: float = float("nan")
+    settle_wall_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class DemTerrain:
+    """Warp DEM soil with a moving patch under each wheel (module docstring).
+
+    Args:
+        geometry: tyre radius and width.
+        micro: the terrain's DEM micro-parameters (``gspknn.dem.MicroParams``).
+        slope_deg: terrain inclination; gravity is rotated by it (+x uphill).
+        settings: fidelity (``DemTerrainSettings``).
+        dt: the co-simulation's exchange step, s (a whole number of DEM steps).
+        n_wheels: wheels (and patches).
+        seed: seed of the particle generation.
+    """
+
+    def __init__(
+        self,
+        geometry: WheelGeometry,
+        micro: Any,
+        slope_deg: float,
+        settings: DemTerrainSettings | None = None,
+        dt: float = 3e-3,
+        n_wheels: int = 4,
+        seed: int = 0,
+    ):
+        from gspknn.dem import MicroParams
+
+        if not isinstance(micro, MicroParams):
+            raise TypeError("micro must be a gspknn.dem.MicroParams")
+        if not 0.0 <= slope_deg < 90.0:
+            raise ValueError(f"slope must lie in [0, 90) deg, got {slope_deg}")
+        if not dt > 0.0:
+            raise ValueError(f"exchange step must be positive, got {dt}")
+        self.geometry = geometry
+        self.micro = micro
+        self.slope_deg = float(slope_deg)
+        self.settings = settings or DemTerrainSettings()
+        self.dt_exchange = float(dt)
+        self.n_wheels = int(n_wheels)
+        self.seed = int(seed)
+        self.width = geometry.width + 2.0 * self.settings.margin
+        self.solver: Any = None
+        self.patches: list[_Patch] = []
+        self.stats = DemTerrainStats()
+        self._kin: WheelKinematics | None = None
+        self._wrench: WheelWrench | None = None
+        self._template: np.ndarray | None = None
+        self._rng = np.random.default_rng([self.seed, 41])
+
+    @property
+    def failure_types(self) -> tuple[type[Exception], ...]:
+        """Errors that end a co-simulation as ``failed`` (a blow-up, a wheel off its patch)."""
+        from gspknn.dem.solver import DemError
+
+        return (DemError,)
+
+    # ------------------------------------------------------------------ the Terrain contract
+
+    def rest_height(self, load: float) -> float:
+        """The wheel starts touching the settled surface (z = 0) and sinks under its load in
+        the first instants of the run."""
+        return self.geometry.radius
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench:
+        """The mean particle force and torque on each wheel over the last exchange step (at
+        the first call: the contact force of the initial state)."""
+        if self.solver is None:
+            self._build(wheels)
+        self._kin = wheels
+        if self._wrench is None:
+            cf = self.solver.contact_forces()
+            f, t = cf.body_force[self._wheel_ids], cf.body_torque[self._wheel_ids]
+            self._wrench = self._make_wrench(f, t, wheels)
+        w = self._wrench
+        sinkage = np.maximum(0.0, self.geometry.radius - wheels.position[:, 2])
+        return WheelWrench(w.force, w.torque, w.normal_load, sinkage, self._slip(wheels))
+
+    def step(self, dt: float) -> None:
+        """Advance the particles over one exchange step with the wheels moving with the twist
+        last passed to ``contact``, then shift the patches that need it."""
+        if self._kin is None:
+            raise RuntimeError("DemTerrain.step before contact")
+        if abs(dt - self.dt_exchange) > 1e-9 * self.dt_exchange:
+            raise ValueError(f"exchange step {dt} differs from the terrain's {self.dt_exchange}")
+        s = self.solver
+        w = self._kin
+        pos = w.position - self._offsets()
+        s.set_body_states(
+            self._wheel_ids, pos, _quat_from_matrix(w.rotation), w.velocity, w.angular_velocity
+        )
+        s.reset_body_forces()
+        s.step(self._steps_per_exchange)
+        f, t = s.body_forces()
+        self._wrench = self._make_wrench(f[self._wheel_ids], t[self._wheel_ids], w)
+        self.stats.dem_steps += self._steps_per_exchange * s.substeps
+        self.stats.rebuilds = s.n_rebuilds
+        self._maintain(w)
+
+    # ------------------------------------------------------------------ internals
+
+    def _offsets(self) -> np.ndarray:
+        return np.array([p.offset for p in self.patches])
+
+    def _slip(self, w: WheelKinematics) -> np.ndarray:
+        axle = w.axle
+        spin = (w.angular_velocity * axle).sum(1)
+        fwd = np.stack([axle[:, 1], -axle[:, 0], np.zeros(len(axle))], axis=1)
+        fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
+        vx = (w.velocity * fwd).sum(1)
+        return kinematic_slip(spin, self.geometry.radius, vx, 0.05)
+
+    def _make_wrench(self, f: np.ndarray, t: np.ndarray, w: WheelKinematics) -> WheelWrench:
+        sinkage = np.maximum(0.0, self.geometry.radius - w.position[:, 2])
+        return WheelWrench(f.copy(), t.copy(), f[:, 2].copy(), sinkage, self._slip(w))
+
+    def _bed(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """One settled bed in the local frame x in [0, L], y in [0, W], surface at z = 0, and
+        its depth (the floor at z = -depth)."""
+        from gspknn.dem import DemSolver, ParticleSpec, SolverSettings
+        from gspknn.dem.packing import bed_height, lattice_particles, open_box, settle
+
+        st = self.settings
+        spec = ParticleSpec(st.radius, st.radius_spread, st.density)
+        v_mean = 4.0 / 3.0 * math.pi * st.radius**3 * (1.0 + st.radius_spread**2)
+        n = max(1, round(st.patch_length * self.width * st.depth * 0.6 / v_mean))
+        x, r = lattice_particles(
+            (0.0, 0.0, 0.0), (st.patch_length, self.width, np.inf), spec, n, self._rng
+        )
+        top = float((x[:, 2] + r).max())
+        prep = self.micro.replace(mu=0.1, mu_r=0.0, cohesion=0.0)
+        settings = SolverSettings(substeps=10, skin=st.skin, dt_fraction=st.dt_fraction)
+        box = open_box(st.patch_length, self.width, top, 0.05, mu=0.0)
+        box[0].mu = None  # rough floor
+        s = DemSolver(x, r, st.density, prep, box, settings, st.device)
+        settle(s, max_time=st.settle_time, min_time=math.sqrt(2.0 * top / _G), rms_speed_tol=0.01)
+        x = s.positions()
+        h = bed_height(x, r)
+        x[:, 2] -= h
+        return x, r, h
+
+    def _build(self, wheels: WheelKinematics) -> None:
+        import time
+
+        from gspknn.dem import Body, DemSolver, SolverSettings
+        from gspknn.dem.packing import open_box
+        from gspknn.dem.solver import ADHESION_RANGE, critical_time_step, particle_masses
+
+        t0 = time.perf_counter()
+        st = self.settings
+        L, W = st.patch_length, self.width
+        x_bed, r_bed, depth = self._bed()
+        self.bed_depth = depth
+        gap = 0.5  # m between patches in the solver's frame
+        xs, rs, bodies, patches = [], [], [], []
+        wall_h = 0.5 * self.geometry.radius + 0.3
+        for k in range(self.n_wheels):
+            y0 = k * (W + gap)
+            xs.append(x_bed + np.array([0.0, y0, 0.0]))
+            rs.append(r_bed)
+            for b in open_box(L, W, depth + wall_h, 0.05, mu=0.0):
+                b.position = (b.position[0], b.position[1] + y0, b.position[2] - depth)
+                b.name = f"{b.name}_{k}"
+                if b.name.startswith("bottom"):
+                    b.mu = None
+                bodies.append(b)
+            centre = wheels.position[k]
+            offset = np.array([centre[0] - st.behind, centre[1] - (y0 + 0.5 * W), 0.0])
+            n0 = sum(len(a) for a in xs[:-1])
+            patches.append(_Patch(offset, y0, np.arange(n0, n0 + len(x_bed))))
+        self._wheel_ids = np.arange(len(bodies), len(bodies) + self.n_wheels)
+        for k in range(self.n_wheels):
+            bodies.append(
+                Body(
+                    "cylinder",
+                    wheels.position[k] - patches[k].offset,
+                    (self.geometry.radius, 0.5 * self.geometry.width, 0.0),
+                    mu=st.wheel_friction,
+                    mu_r=0.0,
+                    name=f"wheel_{k}",
+                )
+            )
+        x = np.concatenate(xs)
+        r = np.concatenate(rs)
+        th = math.radians(self.slope_deg)
+        # DEM step: a whole number of steps per exchange step, few enough substeps per solver
+        # step that a wheel at max_wheel_speed stays inside its skin budget
+        m_min = float(particle_masses(r, st.density).min())
+        dt_max = st.dt_fraction * critical_time_step(self.micro, m_min)
+        skin = st.skin * float(r.mean())
+        gap_pp = ADHESION_RANGE * 0.5 * float(r.max())
+        max_body = skin - ADHESION_RANGE * float(r.max()) - 0.5 * (skin - gap_pp)
+        k_steps = max(1, math.ceil(st.max_wheel_speed * self.dt_exchange / (0.4 * max_body)))
+        sub = max(1, math.ceil(self.dt_exchange / (dt_max * k_steps)))
+        dt_dem = self.dt_exchange / (k_steps * sub)
+        settings = SolverSettings(
+            dt=dt_dem,
+            substeps=sub,
+            skin=st.skin,
+            gravity=(-_G * math.sin(th), 0.0, -_G * math.cos(th)),
+            max_speed=st.max_speed,
+        )
+        self.solver = DemSolver(x, r, st.density, self.micro, bodies, settings, st.device)
+        self._steps_per_exchange = k_steps
+        self.patches = patches
+        # the fresh slab that re-seeds a patch front: the bed's front slab, as settled
+        front = x_bed[:, 0] >= L - st.shift
+        self._template = x_bed[front] - np.array([L - st.shift, 0.0, 0.0])
+        self._template_r = r_bed[front]
+        # let the terrain's own parameters (cohesion) act before the vehicle arrives, wheels
+        # parked above the surface
+        park = wheels.position - self._offsets() + np.array([0.0, 0.0, 0.5])
+        zero = np.zeros((self.n_wheels, 3))
+        quat = np.tile([0.0, 0.0, 0.0, 1.0], (self.n_wheels, 1))
+        self.solver.set_body_states(self._wheel_ids, park, quat, zero, zero)
+        self.solver.advance(st.relax_time)
+        self.stats.particles = self.solver.n
+        self.stats.dt_dem = dt_dem
+        self.stats.settle_wall_s = time.perf_counter() - t0
+
+    def _maintain(self, w: WheelKinematics) -> None:
+        """Re-seed escaped grains and shift the patches whose wheel nears the front."""
+        st = self.settings
+        s = self.solver
+        x = s.positions()
+        r = s.radii.copy()
+        L, W = st.patch_length, self.width
+        moved: list[np.ndarray] = []
+        changed = False
+        for k, p in enumerate(self.patches):
+            xl = x[p.idx]
+            local_y = xl[:, 1] - p.y0
+            out = (
+                (xl[:, 0] < -0.05)
+                | (xl[:, 0] > L + 0.05)
+                | (local_y < -0.05)
+                | (local_y > W + 0.05)
+                | (xl[:, 2] < -self.bed_depth - 0.05)
+                | (xl[:, 2] > 2.0)
+            )
+            if out.any():
+                ids = p.idx[out]
+                x[ids] = self._drop_positions(x, p, len(ids))
+                moved.append(ids)
+                self.stats.escaped += len(ids)
+                changed = True
+            wheel_x = w.position[k, 0] - p.offset[0]
+            if abs(w.position[k, 1] - p.offset[1] - (p.y0 + 0.5 * W)) > st.margin:
+                from gspknn.dem.solver import DemError
+
+                raise DemError(f"wheel {k} left its soil patch sideways (margin {st.margin} m)")
+            while wheel_x > L - st.lead:
+                ids = self._shift(x, p, r)
+                moved.append(ids)
+                wheel_x -= st.shift
+                changed = True
+        if changed:
+            s.relocate_particles(x, np.concatenate(moved), r)
+
+    def _drop_positions(self, x: np.ndarray, p: _Patch, n: int) -> np.ndarray:
+        """Positions above the front slab of patch p, stacked clear of the surface."""
+        st = self.settings
+        top = float(x[p.idx, 2].max()) + 3.0 * st.radius
+        d = 2.3 * st.radius * (1.0 + st.radius_spread)
+        per_row = max(1, int(self.width / d) - 1)
+        k = np.arange(n)
+        xs = st.patch_length - 0.5 * st.shift + (k // per_row % 3 - 1) * d
+        ys = p.y0 + 0.5 * d + (k % per_row) * d + 0.25 * d
+        zs = top + (k // (3 * per_row)) * d
+        return np.stack([xs, ys, zs], axis=1)
+
+    def _shift(self, x: np.ndarray, p: _Patch, r: np.ndarray) -> np.ndarray:
+        """Move patch p forward by ``shift`` (module docstring); returns the re-seeded ids."""
+        from scipy.spatial import cKDTree
+
+        st = self.settings
+        L = st.patch_length
+        xl = x[p.idx]
+        xl[:, 0] -= st.shift
+        tmpl = self._template + np.array([L - st.shift, p.y0, 0.0])
+        # drop template grains that would overlap the grains staying at the front
+        near = xl[:, 0] > L - st.shift - 3.0 * st.radius * (1.0 + st.radius_spread)
+        keep = np.ones(len(tmpl), dtype=bool)
+        if near.any():
+            tree = cKDTree(xl[near])
+            rad_near = r[p.idx][near]
+            r_max = float(rad_near.max())
+            for i, (c, ri) in enumerate(zip(tmpl, self._template_r, strict=True)):
+                for j in tree.query_ball_point(c, ri + r_max):
+                    if np.linalg.norm(xl[near][j] - c) < ri + rad_near[j]:
+                        keep[i] = False
+                        break
+        tmpl = tmpl[keep]
+        mv = np.argsort(xl[:, 0], kind="stable")[: len(tmpl)]
+        xl[mv] = tmpl
+        x[p.idx] = xl
+        r[p.idx[mv]] = self._template_r[keep]  # fresh grains take the slab's sizes
+        p.offset = p.offset + np.array([st.shift, 0.0, 0.0])
+        p.shifts += 1
+        self.stats.shifts += 1
+        self.stats.reseeded += len(mv)
+        return p.idx[mv]
