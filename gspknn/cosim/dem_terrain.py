@@ -12,13 +12,14 @@ by side in the solver's frame.
 Moving patch (after Chrono's granular terrain): each patch works in its own local frame, world
 = local + T_k, so float32 positions stay small however far the vehicle drives. When a wheel's
 centre comes within ``lead`` of its patch front, the patch moves forward by ``shift``: the local
-frame is translated (every particle's local x decreases by ``shift``) and as many of the rearmost
-particles (the rut the wheel has left) are re-seeded, at rest and with cleared contact
-histories, into the vacated front slab, at the positions of a fresh settled slab cut from the
-initial bed (those that would overlap the existing front are dropped, so the count moved per
-shift varies but the total is conserved). Particles thrown out of the box are re-seeded above
-the front of their patch. The patch and particle counts never change; re-seeded grains take the
-sizes of the fresh slab's grains, so the mass changes only by the size sampling.
+frame is translated (every particle's local x decreases by ``shift``) and the particles pushed
+behind the rear wall (the rut the wheel has left) are re-seeded, at rest and with cleared
+contact histories, into the vacated front slab, at the positions of a fresh settled slab cut
+from the initial bed, filled from the bottom (template grains that would overlap the grains
+staying at the front are left out; grains beyond the template's count are dropped above the
+front). Particles thrown out of the box are also dropped above the front of their patch. The
+patch and particle counts never change; re-seeded grains take the sizes of the fresh slab's
+grains, so the mass changes only by the size sampling.
 
 The bed is generated on a jittered lattice, settled under gravity normal to the bed with a low
 preparation friction and no cohesion (as the shear samples), its surface moved to z = 0, and the
@@ -59,10 +60,15 @@ class DemTerrainSettings:
     max_speed: float = 60.0  # m/s, grains thrown faster stop the run (blow-up guard)
     max_wheel_speed: float = 25.0  # m/s, sets the DEM steps per exchange step (skin budget)
     dt_fraction: float = 0.5  # DEM step as a fraction of the critical step
+    # vehicle-terrain exchange step, s: the grain bed under a wheel is far stiffer than the
+    # Bekker-Wong soil, and explicit coupling at the Bekker step (3 ms) makes a loaded wheel
+    # chatter on it; 0.25 ms settles a 100 kg wheel under 2 kN without bouncing
+    exchange_dt: float = 2.5e-4
     device: str = "auto"  # Warp device
 
     def __post_init__(self) -> None:
-        for name in ("radius", "density", "patch_length", "depth", "shift", "lead", "behind"):
+        names = ("radius", "density", "patch_length", "depth", "shift", "lead", "behind")
+        for name in (*names, "exchange_dt"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"cosim.dem.{name} must be positive, got {getattr(self, name)}")
         if self.margin < 0.0 or self.wheel_friction < 0.0:
@@ -406,13 +412,22 @@ class DemTerrain:
                     if np.linalg.norm(xl[near][j] - c) < ri + rad_near[j]:
                         keep[i] = False
                         break
-        tmpl = tmpl[keep]
-        mv = np.argsort(xl[:, 0], kind="stable")[: len(tmpl)]
-        xl[mv] = tmpl
+        tmpl, tmpl_r = tmpl[keep], self._template_r[keep]
+        # grains left behind the rear wall are re-seeded: into the template's slots from the
+        # bottom up; any beyond the template's count are dropped above the front
+        behind = np.where(xl[:, 0] - r[p.idx] < 0.0)[0]
+        order = np.argsort(tmpl[:, 2], kind="stable")
+        k = min(len(behind), len(tmpl))
+        mv = behind[:k]
+        xl[mv] = tmpl[order[:k]]
         x[p.idx] = xl
-        r[p.idx[mv]] = self._template_r[keep]  # fresh grains take the slab's sizes
+        r[p.idx[mv]] = tmpl_r[order[:k]]  # fresh grains take the slab's sizes
+        extra = p.idx[behind[k:]]
+        if len(extra):
+            x[extra] = self._drop_positions(x, p, len(extra))
+        mv = np.concatenate([p.idx[mv], extra])
         p.offset = p.offset + np.array([st.shift, 0.0, 0.0])
         p.shifts += 1
         self.stats.shifts += 1
         self.stats.reseeded += len(mv)
-        return p.idx[mv]
+        return mv

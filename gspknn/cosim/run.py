@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -328,9 +328,9 @@ def simulate_vmax(
 
         if micro is None:
             raise ValueError("the dem terrain needs the terrain's micro-parameters (micro=)")
-        terr: Terrain = DemTerrain(
-            geom, micro, slope_deg, DemTerrainSettings.from_dict(dem), dt=st.dt, seed=seed
-        )
+        dem_st = DemTerrainSettings.from_dict(dem)
+        st = replace(st, dt=dem_st.exchange_dt)  # the DEM terrain's own exchange step
+        terr: Terrain = DemTerrain(geom, micro, slope_deg, dem_st, dt=st.dt, seed=seed)
     else:
         terr = make_terrain(terrain, geom, c_kpa, phi_deg, terrain_params, 4, pressure_sinkage)
     rec = simulate(

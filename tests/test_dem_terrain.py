@@ -1,0 +1,187 @@
+"""The DEM wheel-soil terrain (gspknn.cosim.dem_terrain): moving patch, loaded wheel, failures.
+
+Small patches on CPU; the full-size terrain is exercised by benchmarks/bench_cosim.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gspknn.cosim import CosimSettings
+from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings
+from gspknn.cosim.run import simulate
+from gspknn.cosim.terrains import (
+    BekkerSoil,
+    WheelGeometry,
+    WheelKinematics,
+    WheelWrench,
+    static_sinkage,
+)
+from gspknn.dem import MicroParams
+from gspknn.dem.solver import SimulationUnstable
+
+# c = 12.3 kPa, phi = 44.3 deg in the default shear test (gspknn.dem.shear's table)
+MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
+SMALL = DemTerrainSettings(
+    patch_length=0.9,
+    margin=0.06,
+    depth=0.14,
+    shift=0.2,
+    lead=0.35,
+    behind=0.3,
+    settle_time=0.6,
+    relax_time=0.02,
+    device="cpu",
+)
+GEOM = WheelGeometry(0.3, 0.2)
+R = np.eye(3)[None]
+
+
+def _kin(x: float, z: float, vx: float, vz: float, spin: float) -> WheelKinematics:
+    return WheelKinematics(
+        np.array([[x, 0.1, z]]), R, np.array([[vx, 0.0, vz]]), np.array([[0.0, spin, 0.0]])
+    )
+
+
+def _drive(slip: float, seed: int = 5) -> tuple[DemTerrain, list[WheelWrench], float, int, float]:
+    """A wheel pressed 2 cm into the bed, then driven 0.7 m forward at 2 m/s with ``slip``."""
+    t = DemTerrain(GEOM, MICRO, 0.0, SMALL, dt=3e-3, n_wheels=1, seed=seed)
+    t.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))
+    n0, m0 = t.solver.n, t.solver.total_mass
+    x, wrenches = 0.0, []
+    z, vz = GEOM.radius, -0.2
+    for _ in range(round(0.02 / (0.2 * 3e-3))):  # press the wheel 2 cm in at 0.2 m/s
+        t.contact(_kin(x, z, 0.0, vz, 0.0))
+        t.step(3e-3)
+        z += vz * 3e-3
+    z = GEOM.radius - 0.02
+    v = 2.0
+    spin = v / ((1.0 - slip) * GEOM.radius)
+    while x < 0.7:
+        wrenches.append(t.contact(_kin(x, z, v, 0.0, spin)))
+        t.step(3e-3)
+        x += v * 3e-3
+    t.contact(_kin(x, z, v, 0.0, spin))
+    return t, wrenches, x, n0, m0
+
+
+@pytest.fixture(scope="module")
+def driven() -> tuple[DemTerrain, list[WheelWrench], float, int, float]:
+    return _drive(0.5)
+
+
+def test_patch_follows_the_wheel_and_conserves_grains(driven) -> None:
+    t, _, x, n0, m0 = driven
+    s = t.solver
+    assert t.stats.shifts >= 2 and t.stats.reseeded > 0
+    assert s.n == n0  # every re-seeded grain is one of the patch's own
+    assert abs(s.total_mass - m0) / m0 < 0.02  # re-seeded grains take the fresh slab's sizes
+    p = t.patches[0]
+    # the wheel stays in the patch's back half-to-front window, in the local frame
+    local_x = x - p.offset[0]
+    assert SMALL.behind - 0.05 < local_x <= SMALL.patch_length - SMALL.lead + 1e-9
+    pos = s.positions()
+    assert pos[:, 0].min() > -0.06 and pos[:, 0].max() < SMALL.patch_length + 0.06
+    assert np.isfinite(pos).all()
+
+
+def test_traction_grows_with_slip(driven) -> None:
+    """The same wheel, depth and speed: spinning at 50 % slip, the soil pushes it forward more
+    and brakes its spin harder than when it rolls without slip (0 %)."""
+
+    def means(wrenches: list[WheelWrench]) -> tuple[float, float, float]:
+        late = wrenches[len(wrenches) // 3 :]
+        return tuple(float(np.mean([w.force[0, k] for w in late])) for k in (0, 2)) + (
+            float(np.mean([w.torque[0, 1] for w in late])),
+        )
+
+    fx_slip, fz_slip, ty_slip = means(driven[1])
+    fx_roll, fz_roll, ty_roll = means(_drive(0.0)[1])
+    print(f"Fx {fx_roll:.0f} -> {fx_slip:.0f} N, Ty {ty_roll:.0f} -> {ty_slip:.0f} N m")
+    assert fz_slip > 0.0 and fz_roll > 0.0  # the bed carries the pressed wheel
+    assert fx_slip > fx_roll + 0.1 * fz_roll
+    assert ty_slip < ty_roll  # torque about +y opposes the forward spin
+    assert all(abs(w.slip[0] - 0.5) < 1e-9 for w in driven[1])
+    assert all(abs(w.sinkage[0] - 0.02) < 1e-9 for w in driven[1])
+
+
+def _hold(terrain: DemTerrain, load: float, mass: float, duration: float) -> tuple[float, float]:
+    """A wheel of ``mass`` carrying ``load`` falls onto the bed and comes to rest (damped);
+    returns its sinkage and the mean normal force over the last fifth."""
+    dt = terrain.dt_exchange
+    damp = 0.95 ** (dt / 3e-3)
+    z, vz = GEOM.radius, 0.0
+    fz = []
+    for _ in range(round(duration / dt)):
+        w = terrain.contact(_kin(0.0, z, 0.0, vz, 0.0))
+        fz.append(w.force[0, 2])
+        terrain.step(dt)
+        vz = damp * (vz + dt * (w.force[0, 2] - load) / mass)
+        z += dt * vz
+    return GEOM.radius - z, float(np.mean(fz[-len(fz) // 5 :]))
+
+
+def test_loaded_wheel_sinks_like_bekker_wong() -> None:
+    """Static sinkage under 2 kN against the Bekker-Wong (Reece) closed form of the soil's
+    calibrated (c, phi): the same order of magnitude, and the bed carries the load."""
+    t = DemTerrain(GEOM, MICRO, 0.0, SMALL, dt=SMALL.exchange_dt, n_wheels=1, seed=2)
+    load = 2000.0
+    z_dem, fz = _hold(t, load, 100.0, 0.3)
+    z_bw = static_sinkage(load, GEOM.radius, GEOM.width, BekkerSoil.from_c_phi(12.3, 44.3))
+    ratio = z_dem / z_bw
+    print(f"DEM sinkage {1e3 * z_dem:.1f} mm, Bekker-Wong {1e3 * z_bw:.1f} mm, ratio {ratio:.2f}")
+    assert abs(fz - load) / load < 0.1
+    assert 0.25 < ratio < 4.0
+
+
+def test_slope_rotates_gravity() -> None:
+    t = DemTerrain(GEOM, MICRO, 20.0, SMALL, dt=3e-3, n_wheels=1, seed=1)
+    t.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))
+    g = np.asarray(t.solver.settings.gravity)
+    assert math.isclose(np.linalg.norm(g), 9.81, rel_tol=1e-12)
+    assert math.isclose(math.degrees(math.atan2(-g[0], -g[2])), 20.0, rel_tol=1e-9)
+
+
+def test_settings_refuse_bad_values() -> None:
+    with pytest.raises(ValueError, match="cosim.dem.radius"):
+        DemTerrainSettings(radius=0.0)
+    with pytest.raises(ValueError, match="patch_length"):
+        DemTerrainSettings(patch_length=1.0, lead=0.5, behind=0.5, shift=0.3)
+    with pytest.raises(TypeError, match="unknown cosim.dem"):
+        DemTerrainSettings.from_dict({"radius": 0.02, "grain": 1})
+    with pytest.raises(TypeError, match="MicroParams"):
+        DemTerrain(GEOM, {"kn": 1.0}, 0.0, SMALL)
+
+
+class _Exploding:
+    """A terrain whose soil blows up after a few steps."""
+
+    geometry = WheelGeometry(0.47, 0.32)
+    failure_types = (SimulationUnstable,)
+
+    def __init__(self) -> None:
+        self.n = 0
+
+    def rest_height(self, load: float) -> float:
+        return 0.45
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench:
+        k = len(wheels.position)
+        f = np.zeros((k, 3))
+        f[:, 2] = 6000.0
+        return WheelWrench(f, np.zeros((k, 3)), f[:, 2], np.zeros(k), np.zeros(k))
+
+    def step(self, dt: float) -> None:
+        self.n += 1
+        if self.n > 5:
+            raise SimulationUnstable("speed", "12 particles exceed 60 m/s")
+
+
+def test_a_blown_up_terrain_is_a_failed_run_without_a_speed() -> None:
+    rec = simulate(0.0, _Exploding(), settings=CosimSettings(t_max=1.0))
+    assert rec.status == "failed"
+    assert "60 m/s" in rec.reason
+    assert math.isnan(rec.v_max)
