@@ -127,3 +127,23 @@ def test_bad_json_argument_is_a_usage_error(capsys) -> None:
         )
     assert exc.value.code == 2
     assert "not valid JSON" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("model", "message"),
+    [
+        (None, "--model: the dem terrain needs the calibration model"),
+        ("missing.joblib", "file not found (run the calibration)"),
+        ("garbage.joblib", "unreadable"),
+    ],
+)
+def test_dem_cosim_without_a_usable_calibration_model(tmp_path, capsys, model, message) -> None:
+    (tmp_path / "garbage.joblib").write_bytes(b"\x80\x04 not a pickle")
+    out = tmp_path / "run.parquet"
+    args = ["cosim", "--c", "7.6", "--phi", "32.8", "--slope", "12", "--terrain", "dem"]
+    args += ["--out", str(out)]
+    if model is not None:
+        args += ["--model", str(tmp_path / model)]
+    assert main(args) == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
+    assert not out.exists()

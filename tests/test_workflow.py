@@ -126,6 +126,19 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     jobs = _job_counts(res.stdout + res.stderr)
     assert not {"run_cosim", "sample", "terrain", "shear_test", "calibrate_svm"} & set(jobs)
     assert {"fig6_experiment", "table_experiment", "mobility_map", "write_report"} <= set(jobs)
+    # a DEM fidelity setting leaves Bekker-Wong terrain ids, hence their runs, alone
+    (wd / "config" / "demfid.yaml").write_text("cosim:\n  dem:\n    patch_length: 2.0\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/demfid.yaml")
+    assert "Nothing to be done" in res.stdout + res.stderr
+    # on the DEM terrain every co-simulation is new and takes the calibration SVM as input;
+    # the calibration itself does not rerun
+    (wd / "config" / "dem.yaml").write_text("cosim:\n  terrain: dem\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dem.yaml")
+    jobs = _job_counts(res.stdout + res.stderr)
+    n_terrains = len(list((results / "cosim").glob("t*.parquet")))
+    assert jobs["run_cosim"] == n_terrains
+    assert not {"shear_test", "calibrate_svm", "terrain", "sample"} & set(jobs)
+    assert "--model results/calibration/svm.joblib" in res.stdout + res.stderr
     # a plotting setting redraws the figures only
     (wd / "config" / "dpi.yaml").write_text("figures:\n  dpi: 90\n")
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dpi.yaml")

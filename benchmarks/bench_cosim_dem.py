@@ -1,0 +1,76 @@
+"""Seconds per co-simulation on the DEM terrain (gspknn.cosim.dem_terrain): the HMMWV on four
+moving particle patches, at the default fidelity or with ``--dem`` overrides (JSON).
+
+A full v_max run needs tens of simulated seconds (t_min 3 s, a 2 s steady window, the launch);
+this benchmark runs ``--t-max`` simulated seconds of the launch and prints the build (bed
+generation and settling) and stepping times separately, wall seconds per simulated second, the
+DEM particle-steps per second, and the projection to a 20 s run (the median time to a steady
+state on Bekker-Wong soil is about 15-20 s).
+
+    python benchmarks/bench_cosim_dem.py --device cuda:0 --t-max 2
+    python benchmarks/bench_cosim_dem.py --device cpu --t-max 0.5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
+from gspknn.cosim.run import CosimSettings, simulate  # noqa: E402
+from gspknn.cosim.terrains import WheelGeometry  # noqa: E402
+from gspknn.dem import MicroParams  # noqa: E402
+from gspknn.vehicle import HMMWVParams  # noqa: E402
+
+# c = 12.3 kPa, phi = 44.3 deg in the default shear test
+MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--device", default="auto")
+    p.add_argument("--t-max", type=float, default=1.0, help="simulated seconds")
+    p.add_argument("--slope", type=float, default=0.0)
+    p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
+    args = p.parse_args(argv)
+
+    veh = HMMWVParams()
+    dem = DemTerrainSettings.from_dict({**args.dem, "device": args.device})
+    st = CosimSettings(dt=dem.exchange_dt, t_max=args.t_max, t_min=args.t_max + 1.0)
+    terr = DemTerrain(
+        WheelGeometry(veh.tire_radius, veh.tire_width), MICRO, args.slope, dem, dt=st.dt
+    )
+    t0 = time.perf_counter()
+    rec = simulate(args.slope, terr, veh, st, terrain_kind="dem")
+    wall = time.perf_counter() - t0
+    build = terr.stats.settle_wall_s
+    stepping = wall - build
+    s = terr.stats
+    per_sim_s = stepping / rec.sim_time
+    print(
+        f"device {terr.solver.device}; particles {s.particles}; dt_dem {s.dt_dem:.3e} s;"
+        f" exchange dt {st.dt:.2e} s; DEM steps {s.dem_steps}; rebuilds {s.rebuilds};"
+        f" shifts {s.shifts} (re-seeded {s.reseeded}, escaped {s.escaped})"
+    )
+    print(
+        f"status {rec.status}: {rec.reason}; v at t_max {3.6 * rec.v_final:.1f} km/h;"
+        f" sinkage {1e3 * rec.sinkage:.1f} mm; slip {rec.mean_slip:.3f}"
+    )
+    print(
+        f"build {build:.1f} s; stepping {stepping:.1f} s for {rec.sim_time:.2f} simulated s"
+        f" = {per_sim_s:.1f} wall s per simulated s;"
+        f" {s.particles * s.dem_steps / stepping:.3e} particle-steps/s"
+    )
+    print(f"projected 20 s co-simulation: {build + 20.0 * per_sim_s:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
