@@ -114,8 +114,34 @@ def check_consistency(config: dict[str, Any]) -> dict[str, Any]:
     errors: list[str] = []
     for section, node in config.items():
         errors += _semantic_errors(section, node)
+    errors += _dem_grain_errors(config)
     _raise(errors, "config")
     return config
+
+
+def _dem_grain_errors(config: dict[str, Any]) -> list[str]:
+    """On the DEM terrain the grains must be those the calibration sheared: the SVM's
+    micro-parameters belong to one grain radius and density."""
+    cosim, cal = config.get("cosim", {}), config.get("calibration", {})
+    if not isinstance(cosim, dict) or cosim.get("terrain") != "dem" or not isinstance(cal, dict):
+        return []
+    from gspknn.cosim.dem_terrain import DemTerrainSettings
+    from gspknn.dem.shear import ShearSettings
+
+    shear = cal.get("shear", {})
+    base = ShearSettings.quick() if shear.get("preset") == "quick" else ShearSettings()
+    dem = DemTerrainSettings()
+    errors = []
+    for key, cal_key in (("radius", "radius"), ("density", "density")):
+        want = float(shear.get("overrides", {}).get(cal_key, getattr(base, cal_key)))
+        got = float(cosim.get("dem", {}).get(key, getattr(dem, key)))
+        if abs(got - want) > 1e-12 * max(abs(want), 1.0):
+            errors.append(
+                f"cosim.dem.{key}: {got} differs from the calibration's grains "
+                f"(calibration.shear {cal_key} = {want}); the SVM's micro-parameters belong "
+                "to the grains it was calibrated with"
+            )
+    return errors
 
 
 def validate_config(config: dict[str, Any]) -> dict[str, Any]:

@@ -59,3 +59,16 @@ def test_section_defaults_are_filled_and_json_is_canonical() -> None:
     node = validate_section("terrain", {"source": "synthetic", "soil_table": "x.csv"})
     assert node["synthetic"]["rows"] == 61
     assert canonical_json({"b": 1, "a": [1.5]}) == '{"a":[1.5],"b":1}'
+
+
+def test_dem_grains_must_match_the_calibration() -> None:
+    cfg = copy.deepcopy(load_config())
+    cfg["cosim"]["terrain"] = "dem"
+    cfg["cosim"]["dem"] = {"radius": 0.015}
+    with pytest.raises(ConfigError, match=r"cosim.dem.radius: 0.015 differs"):
+        validate_config(cfg)
+    cfg["calibration"]["shear"] = {"preset": "default", "overrides": {"radius": 0.015}}
+    validate_config(cfg)  # the hifi pairing
+    cfg["cosim"]["terrain"] = "bekker"
+    cfg["calibration"]["shear"] = {"preset": "default"}
+    validate_config(cfg)  # not checked off the DEM terrain

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import hashlib
+import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from tests.conftest import copy_workflow, run_snakemake
@@ -17,7 +19,9 @@ def _digests(root: Path, pattern: str) -> dict[str, str]:
     }
 
 
-@pytest.mark.parametrize("extra", [[], ["--configfile", "config/quick.yaml"]])
+@pytest.mark.parametrize(
+    "extra", [[], ["--configfile", "config/quick.yaml"], ["--configfile", "config/hifi.yaml"]]
+)
 def test_dry_run(tmp_path, extra) -> None:
     wd = copy_workflow(tmp_path)
     res = run_snakemake(wd, "-n", "-j2", *extra)
@@ -126,6 +130,11 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     jobs = _job_counts(res.stdout + res.stderr)
     assert not {"run_cosim", "sample", "terrain", "shear_test", "calibrate_svm"} & set(jobs)
     assert {"fig6_experiment", "table_experiment", "mobility_map", "write_report"} <= set(jobs)
+    # a plotting setting redraws the figures only
+    (wd / "config" / "dpi.yaml").write_text("figures:\n  dpi: 90\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dpi.yaml")
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert set(jobs) - {"all"} == {"plot_fig5", "plot_fig6", "plot_fig7"}
     # a DEM fidelity setting leaves Bekker-Wong terrain ids, hence their runs, alone
     (wd / "config" / "demfid.yaml").write_text("cosim:\n  dem:\n    patch_length: 2.0\n")
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/demfid.yaml")
@@ -133,17 +142,78 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     # on the DEM terrain every co-simulation is new and takes the calibration SVM as input;
     # the calibration itself does not rerun
     (wd / "config" / "dem.yaml").write_text("cosim:\n  terrain: dem\n")
+    res = run_snakemake(
+        wd, "-j2", "samples", "--configfile", "config/quick.yaml", "config/dem.yaml"
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    new, ids = _new_terrains(results)
+    assert new == ids  # the DEM terrain gives every terrain a new id
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dem.yaml")
     jobs = _job_counts(res.stdout + res.stderr)
-    n_terrains = len(list((results / "cosim").glob("t*.parquet")))
+    n_terrains = len(ids)
     assert jobs["run_cosim"] == n_terrains
     assert not {"shear_test", "calibrate_svm", "terrain", "sample"} & set(jobs)
     assert "--model results/calibration/svm.joblib" in res.stdout + res.stderr
-    # a plotting setting redraws the figures only
-    (wd / "config" / "dpi.yaml").write_text("figures:\n  dpi: 90\n")
-    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dpi.yaml")
+    # a DEM contact setting (a calibration range) reruns the calibration, and the DEM runs
+    # after it
+    (wd / "config" / "contact.yaml").write_text("calibration:\n  ranges:\n    mu: [0.05, 0.6]\n")
+    res = run_snakemake(
+        wd,
+        "-n",
+        "-j2",
+        "--configfile",
+        "config/quick.yaml",
+        "config/dem.yaml",
+        "config/contact.yaml",
+    )
     jobs = _job_counts(res.stdout + res.stderr)
-    assert set(jobs) - {"all"} == {"plot_fig5", "plot_fig6", "plot_fig7"}
+    assert jobs["shear_test"] == 6 and jobs["calibrate_svm"] == 1
+    assert jobs["run_cosim"] == n_terrains
+    # designs grow (as 660 -> 880): only the new terrains are co-simulated
+    (wd / "config" / "grow.yaml").write_text("sampling:\n  sizes: [4, 8, 12]\n")
+    new = _assert_only_new_cosims(wd, "config/quick.yaml", "config/grow.yaml")
+    gs12 = pd.read_parquet(results / "samples" / "gs_12.parquet")["terrain_id"]
+    assert set(gs12[8:]) <= new and not set(gs12[:8]) & new  # the GS prefix is kept
+    # one soil's row of the soil table: terrain and sampling rerun, and only the terrains
+    # whose parameters changed are co-simulated again
+    table = pd.read_csv(wd / "config" / "soils_table1.csv")
+    table.loc[table["soil_id"] == 5, "c_mean_kpa"] += 1.0
+    table.to_csv(wd / "config" / "soils_mod.csv", index=False)
+    (wd / "config" / "soil.yaml").write_text("terrain:\n  soil_table: config/soils_mod.csv\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/soil.yaml")
+    assert {"terrain", "sample"} <= set(_job_counts(res.stdout + res.stderr))
+    new = _assert_only_new_cosims(wd, "config/quick.yaml", "config/soil.yaml")
+    soils = set()
+    for m in (results / "samples").glob("*.parquet"):
+        d = pd.read_parquet(m)
+        soils |= set(d.loc[d["terrain_id"].isin(new), "soil_id"])
+    assert 5 in soils
+
+
+def _new_terrains(results: Path, since: float = 0.0) -> tuple[set[str], set[str]]:
+    """(terrain ids in the manifests without a co-simulation record, all manifest ids), over
+    the manifests written after ``since`` (a time.time(); older ones belong to other configs)."""
+    ids: set[str] = set()
+    for m in (results / "samples").glob("*.parquet"):
+        if m.stat().st_mtime < since:
+            continue
+        ids |= set(pd.read_parquet(m, columns=["terrain_id"])["terrain_id"])
+    done = {p.stem for p in (results / "cosim").glob("t*.parquet")}
+    return ids - done, ids
+
+
+def _assert_only_new_cosims(wd: Path, *configs: str) -> set[str]:
+    """Resample for real under ``configs``; a dry run must then list exactly one co-simulation
+    per new terrain id."""
+    t0 = time.time() - 1.0
+    res = run_snakemake(wd, "-j2", "samples", "--configfile", *configs)
+    assert res.returncode == 0, res.stdout + res.stderr
+    new, ids = _new_terrains(wd / "results", since=t0)
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", *configs)
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert 0 < len(new) < len(ids)
+    assert jobs["run_cosim"] == len(new)
+    return new
 
 
 def _job_counts(dry_run_output: str) -> dict[str, int]:

@@ -75,9 +75,12 @@ class NeighbourCapacityError(DemError):
 
 
 def resolve_device(device: str | None = "auto") -> str:
-    """``"auto"`` (or None) picks ``cuda:0`` when a CUDA device is present, else ``cpu``."""
+    """``"auto"`` (or None): ``cpu`` without CUDA, else a CUDA device chosen so that concurrent
+    jobs spread over the visible GPUs (``gspknn.dem.devices``); anything else as given."""
     if device is None or device == "auto":
-        return "cuda:0" if wp.get_cuda_device_count() > 0 else "cpu"
+        from .devices import auto_device
+
+        return auto_device(wp.get_cuda_device_count())
     return str(wp.get_device(device))
 
 

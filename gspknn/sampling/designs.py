@@ -53,6 +53,14 @@ def design_names(sampling: dict[str, Any]) -> list[str]:
     return names + [f"{VALIDATION_PREFIX}_{n}" for n in sampling["validation_sizes"]]
 
 
+def simulator_key(cosim: dict[str, Any]) -> dict[str, Any]:
+    """The part of the ``cosim`` section that determines a run's result: everything but the
+    DEM fidelity (``dem``) unless the terrain is ``dem``."""
+    if cosim.get("terrain") != "dem":
+        return {k: v for k, v in cosim.items() if k != "dem"}
+    return dict(cosim)
+
+
 def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[str, Any]) -> str:
     """Stable content id of a terrain: hash of (c, phi, slope), the simulator settings and
     :data:`gspknn.config.SIMULATOR_VERSION` (the version of the models that simulate it).
@@ -61,8 +69,7 @@ def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[s
     last bit of a float. The DEM fidelity section (``dem``) enters only the ids of DEM runs: a
     DEM setting must not rerun rigid or Bekker-Wong co-simulations.
     """
-    if simulator.get("terrain") != "dem":
-        simulator = {k: v for k, v in simulator.items() if k != "dem"}
+    simulator = simulator_key(simulator)
     physics = {
         k: float(f"{v:.10g}")
         for k, v in (("c_kpa", c_kpa), ("phi_deg", phi_deg), ("slope_deg", slope_deg))

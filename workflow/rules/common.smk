@@ -9,6 +9,7 @@ from snakemake.utils import validate
 from gspknn.config import canonical_json, check_consistency
 from gspknn.evaluation.stage import design_roles
 from gspknn.sampling import design_names
+from gspknn.sampling.designs import simulator_key
 
 # JSON Schema 2020-12 (fills defaults, names the field at fault), then the range-order and
 # conditional checks a schema cannot express.
@@ -25,6 +26,12 @@ TABLE_KINDS = {
     "table4": "IV",
     "table5": "V",
 }
+
+
+def simulator_json():
+    """The cosim settings that enter terrain ids and co-simulation results (the DEM fidelity
+    only on the DEM terrain), for `params:` of the rules that use them."""
+    return canonical_json(simulator_key(config["cosim"]))
 
 
 def cfg_json(*keys):
@@ -114,8 +121,10 @@ def cosim_inputs(wildcards):
 
 def terrain_parameters(terrain_id):
     """(c, phi, slope) of a terrain id, looked up in the manifests (not an input of the job:
-    a rewritten manifest must not rerun simulations whose terrain did not change)."""
-    key = tuple((m, Path(m).stat().st_mtime_ns) for m in _manifests())
+    a rewritten manifest must not rerun simulations whose terrain did not change). Read by
+    path, not through the checkpoint: a job run on a cluster node builds its own DAG, which
+    holds no sampling checkpoint, so checkpoints.sample.get() would fail there."""
+    key = tuple((m, Path(m).stat().st_mtime_ns) for m in rules.sample.output.manifests)
     if key not in _TERRAINS:
         cols = ["terrain_id", "c_kpa", "phi_deg", "slope_deg"]
         table = pd.concat([pd.read_parquet(m, columns=cols) for m, _ in key])

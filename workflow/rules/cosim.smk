@@ -26,7 +26,7 @@ rule run_cosim:
         c=lambda w: terrain_parameters(w.terrain_id)["c_kpa"],
         phi=lambda w: terrain_parameters(w.terrain_id)["phi_deg"],
         slope=lambda w: terrain_parameters(w.terrain_id)["slope_deg"],
-        cosim=cfg_json("cosim"),
+        cosim=simulator_json(),
         model=lambda w, input: (
             f"--model {input.model}" if "model" in input.keys() else ""
         ),

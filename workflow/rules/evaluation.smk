@@ -102,7 +102,7 @@ rule write_report:
             f"--figure fig{i}=results/figures/fig{i}.png" for i in (5, 6, 7)
         ),
         evaluation=cfg_json_many("evaluation", "models"),
-        simulator=cfg_json("cosim"),
+        simulator=simulator_json(),
         seed=config["seed"],
     shell:
         "gspknn report {params.tables} {params.datasets} {params.figures}"

@@ -18,7 +18,7 @@ checkpoint sample:
         mlflow=1,
     params:
         sampling=cfg_json("sampling"),
-        simulator=cfg_json("cosim"),
+        simulator=simulator_json(),
         tracking=cfg_json("tracking"),
         seed=config["seed"],
     shell:

@@ -3,6 +3,9 @@
 # Each job is submitted with sbatch; resources below are per rule (runtime in minutes).
 executor: slurm
 jobs: 100
+# With an executor, --cores caps the threads of one job and not how many run at once (jobs
+# does that); the onstart campaign estimate needs it set (workflow.cores).
+cores: 100
 latency-wait: 60
 printshellcmds: true
 rerun-incomplete: true
