@@ -48,7 +48,7 @@ def test_bad_config_stops_before_any_job(tmp_path) -> None:
     assert not (wd / "results").exists()
 
 
-def test_quick_samples_run_for_real_and_repeat_byte_for_byte(tmp_path) -> None:
+def test_quick_runs_repeat_byte_for_byte_in_fresh_directories(tmp_path) -> None:
     runs = []
     for name in ("a", "b"):
         wd = copy_workflow(tmp_path / name)
@@ -70,6 +70,19 @@ def test_quick_samples_run_for_real_and_repeat_byte_for_byte(tmp_path) -> None:
     # a second invocation has nothing to do
     res = run_snakemake(a, "-n", "-j2", "samples", "--configfile", "config/quick.yaml")
     assert "Nothing to be done" in res.stdout + res.stderr
+    # on to datasets and a table: identical in both directories but for the wall clock
+    targets = ["results/datasets/gs_8.parquet", "results/datasets/val_4.parquet"]
+    targets.append("results/tables/table5.csv")
+    for wd in runs:
+        res = run_snakemake(wd, "-j2", *targets, "--configfile", "config/quick.yaml")
+        assert res.returncode == 0, res.stdout + res.stderr
+    for name in ("gs_8", "val_4", "val_2"):
+        fa, fb = (pd.read_parquet(w / "results" / "datasets" / f"{name}.parquet") for w in runs)
+        clock = [c for c in fa.columns if "wall" in c]
+        assert clock, "the record keeps its wall time"
+        pd.testing.assert_frame_equal(fa.drop(columns=clock), fb.drop(columns=clock))
+    ta, tb = ((w / "results" / "tables" / "table5.csv").read_bytes() for w in runs)
+    assert ta == tb
 
 
 def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
