@@ -80,6 +80,9 @@ def test_cli_refuses_a_mismatched_terrain_id(tmp_path, capsys) -> None:
         (-1.0, 32.8, 5.0, {"terrain": "rigid"}, "terrain out of range"),
         (7.6, 95.0, 5.0, {"terrain": "rigid"}, "terrain out of range"),
         (7.6, 32.8, float("nan"), {"terrain": "rigid"}, "--slope"),
+        (7.6, 32.8, 5.0, {"terrain": "dem", "dem": {"grain": 1}}, "unknown cosim.dem"),
+        (7.6, 32.8, 5.0, {"terrain": "dem", "dem": {"lead": 2.0}}, "cosim.dem: lead"),
+        (7.6, 32.8, 5.0, {"terrain": "dem"}, "calibration model"),
     ],
 )
 def test_bad_cosim_inputs(c, phi, slope, params, match) -> None:

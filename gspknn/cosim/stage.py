@@ -49,6 +49,10 @@ def cosimulate(
     try:
         settings = CosimSettings.from_dict({**params.get("settings", {}), "trajectory": trajectory})
         vehicle = HMMWVParams.from_dict(params.get("vehicle", {}))
+        if params["terrain"] == "dem":
+            from gspknn.cosim.dem_terrain import DemTerrainSettings
+
+            DemTerrainSettings.from_dict(params.get("dem", {}))
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"cosim: {exc}") from exc
     micro_fields: dict[str, float] = {}
@@ -66,20 +70,17 @@ def cosimulate(
             micro = MicroParams.from_dict(dict(zip(MICRO_NAMES, values.tolist(), strict=True)))
         except ValueError as exc:
             raise ConfigError(f"calibration model: predicted micro-parameters: {exc}") from exc
-    try:
-        record = simulate_vmax(
-            c_kpa,
-            phi_deg,
-            slope_deg,
-            terrain=params["terrain"],
-            settings=settings,
-            vehicle=vehicle,
-            micro=micro,
-            dem=params.get("dem", {}),
-            progress=progress,
-        )
-    except TypeError as exc:  # unknown cosim.dem keys
-        raise ConfigError(f"cosim: {exc}") from exc
+    record = simulate_vmax(
+        c_kpa,
+        phi_deg,
+        slope_deg,
+        terrain=params["terrain"],
+        settings=settings,
+        vehicle=vehicle,
+        micro=micro,
+        dem=params.get("dem", {}),
+        progress=progress,
+    )
     out = {**record.to_dict(), **micro_fields}
     out["v_kmh"] = out["v_max"] * MS_TO_KMH if out["status"] in USABLE else float("nan")
     return out, record.trajectory
