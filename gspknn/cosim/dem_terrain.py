@@ -35,7 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from gspknn.cosim.terrains import WheelGeometry, WheelKinematics, WheelWrench, kinematic_slip
+from gspknn.cosim.terrains import (
+    WheelGeometry,
+    WheelKinematics,
+    WheelWrench,
+    _frames,
+    kinematic_slip,
+)
 
 _G = 9.81
 
@@ -166,7 +172,8 @@ class DemTerrain:
         self.patches: list[_Patch] = []
         self.stats = DemTerrainStats()
         self._kin: WheelKinematics | None = None
-        self._wrench: WheelWrench | None = None
+        self._force: np.ndarray | None = None  # mean grain force on each wheel, last step
+        self._torque: np.ndarray | None = None
         self._template: np.ndarray | None = None
         self._rng = np.random.default_rng([self.seed, 41])
 
@@ -190,13 +197,16 @@ class DemTerrain:
         if self.solver is None:
             self._build(wheels)
         self._kin = wheels
-        if self._wrench is None:
+        if self._force is None:
             cf = self.solver.contact_forces()
-            f, t = cf.body_force[self._wheel_ids], cf.body_torque[self._wheel_ids]
-            self._wrench = self._make_wrench(f, t, wheels)
-        w = self._wrench
+            self._force = cf.body_force[self._wheel_ids]
+            self._torque = cf.body_torque[self._wheel_ids]
+        f = _frames(wheels)
         sinkage = np.maximum(0.0, self.geometry.radius - wheels.position[:, 2])
-        return WheelWrench(w.force, w.torque, w.normal_load, sinkage, self._slip(wheels))
+        slip = kinematic_slip(f.spin, self.geometry.radius, f.vx, 0.05)
+        return WheelWrench(
+            self._force.copy(), self._torque.copy(), self._force[:, 2].copy(), sinkage, slip
+        )
 
     def step(self, dt: float) -> None:
         """Advance the particles over one exchange step with the wheels moving with the twist
@@ -214,7 +224,7 @@ class DemTerrain:
         s.reset_body_forces()
         s.step(self._steps_per_exchange)
         f, t = s.body_forces()
-        self._wrench = self._make_wrench(f[self._wheel_ids], t[self._wheel_ids], w)
+        self._force, self._torque = f[self._wheel_ids], t[self._wheel_ids]
         self.stats.dem_steps += self._steps_per_exchange * s.substeps
         self.stats.rebuilds = s.n_rebuilds
         self._maintain(w)
@@ -223,18 +233,6 @@ class DemTerrain:
 
     def _offsets(self) -> np.ndarray:
         return np.array([p.offset for p in self.patches])
-
-    def _slip(self, w: WheelKinematics) -> np.ndarray:
-        axle = w.axle
-        spin = (w.angular_velocity * axle).sum(1)
-        fwd = np.stack([axle[:, 1], -axle[:, 0], np.zeros(len(axle))], axis=1)
-        fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
-        vx = (w.velocity * fwd).sum(1)
-        return kinematic_slip(spin, self.geometry.radius, vx, 0.05)
-
-    def _make_wrench(self, f: np.ndarray, t: np.ndarray, w: WheelKinematics) -> WheelWrench:
-        sinkage = np.maximum(0.0, self.geometry.radius - w.position[:, 2])
-        return WheelWrench(f.copy(), t.copy(), f[:, 2].copy(), sinkage, self._slip(w))
 
     def _bed(self) -> tuple[np.ndarray, np.ndarray, float]:
         """One settled bed in the local frame x in [0, L], y in [0, W], surface at z = 0, and
@@ -404,14 +402,12 @@ class DemTerrain:
         near = xl[:, 0] > L - st.shift - 3.0 * st.radius * (1.0 + st.radius_spread)
         keep = np.ones(len(tmpl), dtype=bool)
         if near.any():
-            tree = cKDTree(xl[near])
-            rad_near = r[p.idx][near]
-            r_max = float(rad_near.max())
-            for i, (c, ri) in enumerate(zip(tmpl, self._template_r, strict=True)):
-                for j in tree.query_ball_point(c, ri + r_max):
-                    if np.linalg.norm(xl[near][j] - c) < ri + rad_near[j]:
-                        keep[i] = False
-                        break
+            pts, rad_near = xl[near], r[p.idx][near]
+            tree = cKDTree(pts)
+            cand = tree.query_ball_point(tmpl, self._template_r + float(rad_near.max()))
+            for i, (c, ri, js) in enumerate(zip(tmpl, self._template_r, cand, strict=True)):
+                if js and np.any(np.linalg.norm(pts[js] - c, axis=1) < ri + rad_near[js]):
+                    keep[i] = False
         tmpl, tmpl_r = tmpl[keep], self._template_r[keep]
         # grains left behind the rear wall are re-seeded: into the template's slots from the
         # bottom up; any beyond the template's count are dropped above the front
