@@ -21,12 +21,14 @@ import json
 import math
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 import pinocchio as pin
 from scipy.optimize import brentq, fsolve
+
+if TYPE_CHECKING:  # pandas only for the optional trajectory (the GPU machine lacks it)
+    import pandas as pd
 
 from gspknn.cosim.terrains import (
     RigidParams,
@@ -273,6 +275,8 @@ def simulate(
     trajectory = None
     if st.trajectory:
         cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y"]
+        import pandas as pd
+
         trajectory = pd.DataFrame(traj, columns=cols)
     return RunRecord(
         terrain=terrain_kind,

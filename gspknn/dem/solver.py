@@ -523,10 +523,13 @@ class DemSolver:
             self.inv_mass = wp.array(1.0 / self.masses, dtype=float)
             self.inv_inertia = wp.array(1.0 / inertia, dtype=float)
             self.energy = wp.zeros(n, dtype=float)
-            self.nbr = [wp.full((cap, n), -1, dtype=wp.int32) for _ in range(2)]
+            # slot k of particle i is [k, i] in every kernel; on CUDA slot-major (coalesced
+            # across threads), on CPU a transposed view of particle-major storage (one thread
+            # walks its own slots, contiguous in memory)
+            self.nbr = [self._slots(cap, n, wp.int32, -1) for _ in range(2)]
             self.count = [wp.zeros(n, dtype=wp.int32) for _ in range(2)]
-            self.ht = [wp.zeros((cap, n), dtype=wp.vec3) for _ in range(2)]
-            self.hr = [wp.zeros((cap, n), dtype=wp.vec3) for _ in range(2)]
+            self.ht = [self._slots(cap, n, wp.vec3) for _ in range(2)]
+            self.hr = [self._slots(cap, n, wp.vec3) for _ in range(2)]
             self.mat = wp.zeros(1, dtype=Material)
             self.flags = wp.zeros(5, dtype=wp.int32)
             self.values = wp.zeros(_VAL_COUNT, dtype=float)
@@ -544,6 +547,12 @@ class DemSolver:
             self._capture()
 
     # ------------------------------------------------------------------ setup
+
+    def _slots(self, cap: int, n: int, dtype: Any, value: Any = 0) -> wp.array:
+        """A (cap, n) per-contact array: contiguous on CUDA, a transposed (n, cap) on CPU."""
+        if wp.get_device(self.device).is_cuda:
+            return wp.full((cap, n), value, dtype=dtype)
+        return wp.full((n, cap), value, dtype=dtype).transpose()
 
     def _alloc_bodies(self) -> None:
         nb = max(1, self.nb)
@@ -1091,7 +1100,7 @@ class DemSolver:
         arrays = [self.x, self.v, self.w, self.f, self.t, self.x_ref, self.r, self.mass]
         arrays += [self.inv_mass, self.inv_inertia, self.energy]
         arrays += self.nbr + self.count + self.ht + self.hr
-        total = sum(a.capacity for a in arrays)
+        total = sum(a.size * wp.types.type_size_in_bytes(a.dtype) for a in arrays)
         total += 2 * 4 * self.n  # hash grid point ids and cell ids
         return total / self.n
 
