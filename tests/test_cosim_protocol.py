@@ -92,3 +92,46 @@ def test_any_terrain_object_plugs_in():
     body = terr.calls[4:]
     assert body == ["contact", "step"] * rec.steps  # one exchange per step, contact first
     assert rec.terrain == "recording" and rec.status == "timeout"
+
+
+@pytest.mark.parametrize(("c", "phi", "slope"), [(7.6, 32.8, 12.0), (15.0, 40.0, 25.0)])
+def test_warm_start_continues_a_steady_state(c, phi, slope):
+    """A run started in the final state (speed, gear, lock-up, engine speed) of a launch from
+    rest reaches the same v_max (within the steady test's creep) in a fraction of the time."""
+    cold = simulate_vmax(c, phi, slope, "bekker")
+    assert cold.status == "ok" and cold.initial_speed == 0.0
+    warm = simulate_vmax(
+        c,
+        phi,
+        slope,
+        "bekker",
+        {
+            "initial_speed": cold.v_max,
+            "initial_gear": cold.gear,
+            "initial_locked": cold.locked,
+            "initial_engine_rpm": cold.engine_rpm,
+        },
+    )
+    assert warm.status == "ok" and warm.initial_speed == cold.v_max
+    assert warm.v_max == pytest.approx(cold.v_max, rel=0.01)
+    assert warm.gear == cold.gear
+    assert warm.sim_time < 0.5 * cold.sim_time and warm.sim_time < 5.0
+
+
+def test_warm_start_from_below_and_above_converges():
+    """Started 15 % slower or faster in the same gear, the vehicle speeds up or slows down to
+    the same steady state on Bekker-Wong soil (up to the steady test's tolerance)."""
+    cold = simulate_vmax(7.6, 32.8, 12.0, "bekker")
+    for f in (0.85, 1.15):
+        rec = simulate_vmax(
+            7.6, 32.8, 12.0, "bekker", {"initial_speed": f * cold.v_max, "initial_gear": cold.gear}
+        )
+        assert rec.status == "ok"
+        assert rec.v_max == pytest.approx(cold.v_max, rel=0.03)
+
+
+def test_warm_start_rejects_a_bad_state():
+    with pytest.raises(ValueError, match="initial_speed"):
+        simulate_vmax(0.0, 0.0, 0.0, "rigid", {"initial_speed": -1.0})
+    with pytest.raises(ValueError, match="gear"):
+        simulate_vmax(0.0, 0.0, 0.0, "rigid", {"initial_speed": 5.0, "initial_gear": 7})

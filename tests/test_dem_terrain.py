@@ -34,6 +34,7 @@ SMALL = DemTerrainSettings(
     behind=0.3,
     settle_time=0.6,
     relax_time=0.02,
+    symmetric=False,
     device="cpu",
 )
 GEOM = WheelGeometry(0.3, 0.2)
@@ -135,6 +136,36 @@ def test_loaded_wheel_sinks_like_bekker_wong() -> None:
     print(f"DEM sinkage {1e3 * z_dem:.1f} mm, Bekker-Wong {1e3 * z_bw:.1f} mm, ratio {ratio:.2f}")
     assert abs(fz - load) / load < 0.1
     assert 0.25 < ratio < 4.0
+
+
+def test_symmetric_pair_mirrors_one_patch() -> None:
+    """With left-right symmetry a pair of wheels rolls on one patch; the right wheel gets the
+    mirror image of the left wheel's wrench (F_y, M_x, M_z reversed), so the pair exerts no net
+    side force or yaw moment."""
+    sym = DemTerrainSettings(**{**SMALL.to_dict(), "symmetric": True})
+    t = DemTerrain(GEOM, MICRO, 0.0, sym, dt=3e-3, n_wheels=2, seed=4)
+    one = DemTerrain(GEOM, MICRO, 0.0, SMALL, dt=3e-3, n_wheels=1, seed=4)
+
+    def pair(z: float, vz: float) -> WheelKinematics:
+        k = _kin(0.0, z, 0.3, vz, 1.0)
+        pos = np.concatenate([k.position, k.position * np.array([1.0, -1.0, 1.0])])
+        return WheelKinematics(pos, np.repeat(R, 2, 0), np.repeat(k.velocity, 2, 0),
+                               np.repeat(k.angular_velocity, 2, 0))  # fmt: skip
+
+    t.contact(pair(GEOM.radius, 0.0))
+    one.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))
+    assert len(t.patches) == 1 and t.solver.n == one.solver.n
+    z = GEOM.radius
+    for _ in range(40):  # press 2.4 cm in at 0.2 m/s while rolling forward
+        w = t.contact(pair(z, -0.2))
+        t.step(3e-3)
+        z -= 0.2 * 3e-3
+    assert np.linalg.norm(w.force[0]) > 0.0
+    np.testing.assert_array_equal(w.force[1], w.force[0] * [1.0, -1.0, 1.0])
+    np.testing.assert_array_equal(w.torque[1], w.torque[0] * [-1.0, 1.0, -1.0])
+    assert w.force[:, 1].sum() == 0.0 and w.torque[:, 2].sum() == 0.0
+    with pytest.raises(ValueError, match="pairs"):
+        DemTerrain(GEOM, MICRO, 0.0, sym, dt=3e-3, n_wheels=3)
 
 
 def test_slope_rotates_gravity() -> None:

@@ -231,3 +231,25 @@ def test_lockup_engages_in_top_gear_and_releases_below_its_speed():
 def test_unknown_shift_strategy_is_rejected():
     with pytest.raises(ValueError, match="shift_strategy"):
         PowertrainParams.from_dict({"shift_strategy": "manual"})
+
+
+def test_warm_start_state_follows_the_shift_logic():
+    from gspknn.vehicle.powertrain import RPM, Powertrain, PowertrainParams
+
+    p = PowertrainParams()
+    gears, locks = [], []
+    for w in np.linspace(0.5, 60.0, 40):  # wheel speed, rad/s
+        pt = Powertrain(p)
+        pt.warm_start(float(w))
+        gears.append(pt.gear)
+        locks.append(pt.locked)
+        assert pt.omega_e >= p.idle_rpm * RPM - 1e-9
+        if pt.locked:  # the engine turns with the turbine
+            g = p.gear_ratios[pt.gear - 1]
+            assert pt.omega_e == pytest.approx(w / (g * p.bevel_ratio))
+    assert gears == sorted(gears) and gears[0] == 1 and gears[-1] == p.top_gear
+    assert any(locks) and all(g == p.top_gear for g, lk in zip(gears, locks) if lk)
+    pt = Powertrain(p)
+    pt.warm_start(10.0, gear=2, locked=False, engine_rpm=1500.0)
+    assert (pt.gear, pt.locked) == (2, False)
+    assert pt.engine_rpm == pytest.approx(1500.0)

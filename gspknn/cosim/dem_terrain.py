@@ -6,7 +6,7 @@ Each wheel rolls on its own bed of spheres (the calibrated micro-parameters of t
 wheel is a rigid cylinder body of the DEM solver whose pose and twist are prescribed from the
 vehicle at every exchange step; the force and torque the particles exert on it, averaged over
 the DEM substeps of the exchange step, are returned to the vehicle (explicit co-simulation with
-a one-step lag, as in Chrono's terrain nodes). All four patches live in one ``DemSolver``, side
+a one-step lag, as in Chrono's terrain nodes). All patches live in one ``DemSolver``, side
 by side in the solver's frame.
 
 Moving patch (after Chrono's granular terrain): each patch works in its own local frame, world
@@ -20,6 +20,14 @@ staying at the front are left out; grains beyond the template's count are droppe
 front). Particles thrown out of the box are also dropped above the front of their patch. The
 patch and particle counts never change; re-seeded grains take the sizes of the fresh slab's
 grains, so the mass changes only by the size sampling.
+
+Symmetry (``symmetric``, the default): the vehicle is symmetric about its xz plane and drives
+straight on homogeneous soil, so the expected wrenches on a left and a right wheel are mirror
+images; only the left wheels (wheel 2k of each pair 2k, 2k + 1) roll on particle patches and
+wheel 2k + 1 gets the mirror image of wheel 2k's wrench (F_y, M_x and M_z change sign). Without
+it, grain noise gives the wheels unequal forces, and a vehicle with no steering (no driver to
+hold the line) yaws and drifts off its patches within metres; the symmetry also halves the
+particle count.
 
 The bed is generated on a jittered lattice, settled under gravity normal to the bed with a low
 preparation friction and no cohesion (as the shear samples), its surface moved to z = 0, and the
@@ -70,6 +78,13 @@ class DemTerrainSettings:
     # Bekker-Wong soil, and explicit coupling at the Bekker step (3 ms) makes a loaded wheel
     # chatter on it; 0.25 ms settles a 100 kg wheel under 2 kN without bouncing
     exchange_dt: float = 2.5e-4
+    # continue the Bekker-Wong launch: the vehicle comes onto the grains at the steady state of
+    # the same (c, phi, slope) on Bekker-Wong soil (speed, gear, lock-up, engine speed) and
+    # drives on until the steady state on DEM soil (``gspknn.cosim.run.simulate_vmax``)
+    warm_start: bool = True
+    # left-right symmetry: patches under the left wheels only (FL, RL), the right wheels get the
+    # mirror images of their wrenches (module docstring)
+    symmetric: bool = True
     device: str = "auto"  # Warp device
 
     def __post_init__(self) -> None:
@@ -138,7 +153,7 @@ class DemTerrain:
         slope_deg: terrain inclination; gravity is rotated by it (+x uphill).
         settings: fidelity (``DemTerrainSettings``).
         dt: the co-simulation's exchange step, s (a whole number of DEM steps).
-        n_wheels: wheels (and patches).
+        n_wheels: wheels (patches: one per wheel, or per left wheel when symmetric).
         seed: seed of the particle generation.
     """
 
@@ -166,6 +181,11 @@ class DemTerrain:
         self.settings = settings or DemTerrainSettings()
         self.dt_exchange = float(dt)
         self.n_wheels = int(n_wheels)
+        if self.settings.symmetric and self.n_wheels % 2:
+            raise ValueError("a symmetric DEM terrain needs wheels in left-right pairs")
+        # the wheels on patches; with symmetry wheel 2k + 1 mirrors wheel 2k
+        step_w = 2 if self.settings.symmetric else 1
+        self._on_patch = np.arange(0, self.n_wheels, step_w)
         self.seed = int(seed)
         self.width = geometry.width + 2.0 * self.settings.margin
         self.solver: Any = None
@@ -199,8 +219,7 @@ class DemTerrain:
         self._kin = wheels
         if self._force is None:
             cf = self.solver.contact_forces()
-            self._force = cf.body_force[self._wheel_ids]
-            self._torque = cf.body_torque[self._wheel_ids]
+            self._set_wrenches(cf.body_force[self._wheel_ids], cf.body_torque[self._wheel_ids])
         f = _frames(wheels)
         sinkage = np.maximum(0.0, self.geometry.radius - wheels.position[:, 2])
         slip = kinematic_slip(f.spin, self.geometry.radius, f.vx, 0.05)
@@ -217,19 +236,37 @@ class DemTerrain:
             raise ValueError(f"exchange step {dt} differs from the terrain's {self.dt_exchange}")
         s = self.solver
         w = self._kin
-        pos = w.position - self._offsets()
+        on = self._on_patch
+        pos = w.position[on] - self._offsets()
         s.set_body_states(
-            self._wheel_ids, pos, _quat_from_matrix(w.rotation), w.velocity, w.angular_velocity
+            self._wheel_ids,
+            pos,
+            _quat_from_matrix(w.rotation[on]),
+            w.velocity[on],
+            w.angular_velocity[on],
         )
         s.reset_body_forces()
         s.step(self._steps_per_exchange)
         f, t = s.body_forces()
-        self._force, self._torque = f[self._wheel_ids], t[self._wheel_ids]
+        self._set_wrenches(f[self._wheel_ids], t[self._wheel_ids])
         self.stats.dem_steps += self._steps_per_exchange * s.substeps
         self.stats.rebuilds = s.n_rebuilds
         self._maintain(w)
 
     # ------------------------------------------------------------------ internals
+
+    def _set_wrenches(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """Wrenches of all wheels from those of the wheels on patches (mirrored if symmetric:
+        reflection y -> -y, F -> (F_x, -F_y, F_z), M (a pseudo-vector) -> (-M_x, M_y, -M_z))."""
+        if not self.settings.symmetric:
+            self._force, self._torque = force, torque
+            return
+        f = np.repeat(force, 2, axis=0)
+        t = np.repeat(torque, 2, axis=0)
+        f[1::2, 1] *= -1.0
+        t[1::2, 0] *= -1.0
+        t[1::2, 2] *= -1.0
+        self._force, self._torque = f, t
 
     def _offsets(self) -> np.ndarray:
         return np.array([p.offset for p in self.patches])
@@ -274,7 +311,7 @@ class DemTerrain:
         gap = 0.5  # m between patches in the solver's frame
         xs, rs, bodies, patches = [], [], [], []
         wall_h = 0.5 * self.geometry.radius + 0.3
-        for k in range(self.n_wheels):
+        for k, wk in enumerate(self._on_patch):
             y0 = k * (W + gap)
             xs.append(x_bed + np.array([0.0, y0, 0.0]))
             rs.append(r_bed)
@@ -284,16 +321,17 @@ class DemTerrain:
                 if b.name.startswith("bottom"):
                     b.mu = None
                 bodies.append(b)
-            centre = wheels.position[k]
+            centre = wheels.position[wk]
             offset = np.array([centre[0] - st.behind, centre[1] - (y0 + 0.5 * W), 0.0])
             n0 = sum(len(a) for a in xs[:-1])
             patches.append(_Patch(offset, y0, np.arange(n0, n0 + len(x_bed))))
-        self._wheel_ids = np.arange(len(bodies), len(bodies) + self.n_wheels)
-        for k in range(self.n_wheels):
+        n_on = len(self._on_patch)
+        self._wheel_ids = np.arange(len(bodies), len(bodies) + n_on)
+        for k, wk in enumerate(self._on_patch):
             bodies.append(
                 Body(
                     "cylinder",
-                    wheels.position[k] - patches[k].offset,
+                    wheels.position[wk] - patches[k].offset,
                     (self.geometry.radius, 0.5 * self.geometry.width, 0.0),
                     mu=st.wheel_friction,
                     mu_r=0.0,
@@ -329,9 +367,9 @@ class DemTerrain:
         self._template_r = r_bed[front]
         # let the terrain's own parameters (cohesion) act before the vehicle arrives, wheels
         # parked above the surface
-        park = wheels.position - self._offsets() + np.array([0.0, 0.0, 0.5])
-        zero = np.zeros((self.n_wheels, 3))
-        quat = np.tile([0.0, 0.0, 0.0, 1.0], (self.n_wheels, 1))
+        park = wheels.position[self._on_patch] - self._offsets() + np.array([0.0, 0.0, 0.5])
+        zero = np.zeros((n_on, 3))
+        quat = np.tile([0.0, 0.0, 0.0, 1.0], (n_on, 1))
         self.solver.set_body_states(self._wheel_ids, park, quat, zero, zero)
         self.solver.advance(st.relax_time)
         self.stats.particles = self.solver.n
@@ -364,8 +402,9 @@ class DemTerrain:
                 moved.append(ids)
                 self.stats.escaped += len(ids)
                 changed = True
-            wheel_x = w.position[k, 0] - p.offset[0]
-            if abs(w.position[k, 1] - p.offset[1] - (p.y0 + 0.5 * W)) > st.margin:
+            wk = self._on_patch[k]
+            wheel_x = w.position[wk, 0] - p.offset[0]
+            if abs(w.position[wk, 1] - p.offset[1] - (p.y0 + 0.5 * W)) > st.margin:
                 from gspknn.dem.solver import DemError
 
                 raise DemError(f"wheel {k} left its soil patch sideways (margin {st.margin} m)")

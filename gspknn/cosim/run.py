@@ -11,6 +11,14 @@ reaching ``t_max`` without steady state records status ``timeout`` and v_max = N
 non-finite state or a tipped chassis records ``failed`` and v_max = NaN. No other value is
 ever substituted.
 
+Warm start (``CosimSettings.initial_speed`` > 0): the vehicle starts rolling without slip at
+that speed at full throttle, in a given (or the shift logic's) gear and lock-up state. The DEM
+terrain uses it by default to continue the Bekker-Wong launch of the same terrain (a vehicle
+driving onto the grains at speed; ``DemTerrainSettings.warm_start``): a launch from rest takes
+15-40 simulated seconds, a continuation 3-5 (t_min plus the steady window). The shift schedule
+and the lock-up have hysteresis, so a steady state can depend on the state it is reached from;
+the record keeps the initial speed.
+
 Stepping: Pinocchio's articulated-body algorithm with the wheel-terrain wrenches as external
 forces in each joint's local frame, semi-implicit Euler (v += dt a; q = integrate(q, v dt)).
 """
@@ -77,6 +85,13 @@ class CosimSettings:
     immobile_speed: float = 0.1  # m/s, mean speed below which the vehicle is immobilised
     immobile_slip: float = 0.95  # mean slip above which the vehicle is immobilised
     throttle_ramp: float = 0.5  # s, throttle 0 -> 1
+    # warm start (module docstring): initial_speed > 0 m/s starts the vehicle rolling at full
+    # throttle in initial_gear (0: the shift logic's), with the lock-up initial_locked (None:
+    # where it would hold) and the engine at initial_engine_rpm (0: the turbine speed)
+    initial_speed: float = 0.0
+    initial_gear: int = 0
+    initial_locked: bool | None = None
+    initial_engine_rpm: float = 0.0
     max_tilt_deg: float = 60.0  # chassis roll or pitch beyond this: failed run
     trajectory: bool = False  # keep a trajectory (t, v, slip, sinkage, ...) in the record
     trajectory_interval: float = 0.05  # s
@@ -120,6 +135,8 @@ class RunRecord:
     engine_rpm: float
     particles: int = 0
     device: str = "cpu"
+    locked: bool = False  # torque-converter lock-up at the end
+    initial_speed: float = 0.0  # m/s, the warm start's (0: from rest)
     trajectory: pd.DataFrame | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -168,11 +185,19 @@ def simulate(
     data = model.createData()
     pt = Powertrain(p.powertrain)
     vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain))
-    throttle_of = ThrottleController(ramp_time=st.throttle_ramp)
+    v0 = float(st.initial_speed)
+    if not (math.isfinite(v0) and v0 >= 0.0):
+        raise ValueError(f"initial_speed must be a finite speed >= 0 m/s, got {v0}")
+    throttle_of = ThrottleController(ramp_time=0.0 if v0 > 0.0 else st.throttle_ramp)
     cos_t = math.cos(math.radians(slope_deg))
     heights = np.array([terrain.rest_height(w * cos_t) for w in p.static_wheel_loads()])
     q = initial_configuration(vm, heights)
     v = np.zeros(model.nv)
+    if v0 > 0.0:  # rolling without slip, in the gear the shift logic holds at v0
+        v[0] = v0
+        v[vm.iv_wheel] = v0 / p.tire_radius
+        pt.warm_start(v0 / p.tire_radius, st.initial_gear, st.initial_locked, st.initial_engine_rpm)
+        vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain, pt.locked))
     tau = np.zeros(model.nv)
     fext = zero_forces(model)
     com = np.asarray(p.chassis_com)
@@ -295,6 +320,8 @@ def simulate(
         v_final=v_final,
         gear=pt.gear,
         engine_rpm=pt.engine_rpm,
+        locked=pt.locked,
+        initial_speed=v0,
         trajectory=trajectory,
     )
 
@@ -321,18 +348,40 @@ def simulate_vmax(
     with the terrain's own cohesion, ``BekkerSoil.from_c_phi``, overridable by
     ``pressure_sinkage``) or ``dem`` (the Warp DEM soil with a moving patch under each wheel,
     ``gspknn.cosim.dem_terrain``: ``micro`` are the terrain's calibrated micro-parameters,
-    ``dem`` its fidelity settings, ``seed`` the particle generation's). ``settings`` and
+    ``dem`` its fidelity settings, ``seed`` the particle generation's; unless ``dem`` turns
+    ``warm_start`` off or ``settings`` give an initial speed, the run continues the steady state
+    of the same terrain on Bekker-Wong soil, whose wall time is included). ``settings`` and
     ``vehicle`` may be dataclasses or JSON-like dicts.
     """
     st = settings if isinstance(settings, CosimSettings) else CosimSettings.from_dict(settings)
     p = vehicle if isinstance(vehicle, HMMWVParams) else HMMWVParams.from_dict(vehicle or {})
     geom = WheelGeometry(p.tire_radius, p.tire_width)
+    pre_wall = 0.0  # s, the Bekker-Wong launch of a warm-started DEM run
     if terrain == "dem":
         from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings
 
         if micro is None:
             raise ValueError("the dem terrain needs the terrain's micro-parameters (micro=)")
         dem_st = DemTerrainSettings.from_dict(dem)
+        if dem_st.warm_start and st.initial_speed == 0.0:
+            pre = simulate_vmax(
+                c_kpa,
+                phi_deg,
+                slope_deg,
+                "bekker",
+                replace(st, trajectory=False),
+                vehicle=p,
+                pressure_sinkage=pressure_sinkage,
+            )
+            pre_wall = pre.wall_time
+            if pre.status == "ok" and pre.v_max > 0.0:  # else: from rest
+                st = replace(
+                    st,
+                    initial_speed=pre.v_max,
+                    initial_gear=pre.gear,
+                    initial_locked=pre.locked,
+                    initial_engine_rpm=pre.engine_rpm,
+                )
         st = replace(st, dt=dem_st.exchange_dt)  # the DEM terrain's own exchange step
         terr: Terrain = DemTerrain(geom, micro, slope_deg, dem_st, dt=st.dt, seed=seed)
     else:
@@ -347,6 +396,7 @@ def simulate_vmax(
         phi_deg=phi_deg,
         progress=progress,
     )
+    rec.wall_time += pre_wall
     if terrain == "dem":
         rec.particles = terr.stats.particles  # type: ignore[attr-defined]
         rec.device = terr.solver.device if terr.solver is not None else "n/a"  # type: ignore

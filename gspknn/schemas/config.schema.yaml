@@ -206,6 +206,7 @@ properties:
           density: {type: number, exclusiveMinimum: 0}
           patch_length: {type: number, exclusiveMinimum: 0}
           depth: {type: number, exclusiveMinimum: 0}
+          warm_start: {type: boolean}
           device: {type: string, minLength: 1}
 
   tracking:

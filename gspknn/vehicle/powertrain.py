@@ -39,6 +39,7 @@ four wheels turn at one speed; Chrono's 100 N m differential locking limit is ne
 
 from __future__ import annotations
 
+import math
 from bisect import bisect_right
 from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
@@ -310,6 +311,47 @@ class Powertrain:
             new = next_gear(self.gear, w_mean / (g * p.bevel_ratio), p)
         if new != self.gear:
             self.gear, self.t_last_shift, self.locked = new, t, False
+
+    def warm_start(
+        self,
+        wheel_speed: float,
+        gear: int = 0,
+        locked: bool | None = None,
+        engine_rpm: float = 0.0,
+    ) -> None:
+        """Set the state of a vehicle already rolling with its wheels at ``wheel_speed`` (rad/s).
+
+        ``gear`` 0: the gear the shift logic settles on at that speed; ``locked`` None: the
+        lock-up engaged where it would hold at full throttle; ``engine_rpm`` 0: the turbine
+        speed (at least idle). No shift latency is pending. The shift schedule and the lock-up
+        have hysteresis, so the steady state reached can depend on this state: to continue a
+        run, pass its final gear, lock-up and engine speed.
+        """
+        p = self.p
+        if gear == 0:
+            gear = 1
+            for _ in range(p.top_gear):
+                g = p.gear_ratios[gear - 1]
+                if p.shift_strategy == "traction":
+                    new = scheduled_gear(gear, wheel_speed / p.bevel_ratio, p)
+                else:
+                    new = next_gear(gear, wheel_speed / (g * p.bevel_ratio), p)
+                if new == gear:
+                    break
+                gear = new
+        if not 1 <= gear <= p.top_gear:
+            raise ValueError(f"gear must lie in 1..{p.top_gear}, got {gear}")
+        self.gear, self.t_last_shift = int(gear), -math.inf
+        w_t = wheel_speed / (p.gear_ratios[gear - 1] * p.bevel_ratio)
+        if locked is None:
+            locked = p.lockup_ratio is not None and gear == p.top_gear and w_t >= self._release
+        self.locked = bool(locked)
+        if self.locked:
+            self.omega_e = w_t
+        elif engine_rpm > 0.0:
+            self.omega_e = engine_rpm * RPM
+        else:
+            self.omega_e = max(w_t, p.idle_rpm * RPM)
 
     def step(self, t: float, dt: float, throttle: float, wheel_speeds: np.ndarray) -> np.ndarray:
         """Wheel torques at time t, then advance the engine speed (explicit Euler).
