@@ -248,7 +248,7 @@ def test_warm_start_state_follows_the_shift_logic():
             g = p.gear_ratios[pt.gear - 1]
             assert pt.omega_e == pytest.approx(w / (g * p.bevel_ratio))
     assert gears == sorted(gears) and gears[0] == 1 and gears[-1] == p.top_gear
-    assert any(locks) and all(g == p.top_gear for g, lk in zip(gears, locks) if lk)
+    assert any(locks) and all(g == p.top_gear for g, lk in zip(gears, locks, strict=True) if lk)
     pt = Powertrain(p)
     pt.warm_start(10.0, gear=2, locked=False, engine_rpm=1500.0)
     assert (pt.gear, pt.locked) == (2, False)
