@@ -17,8 +17,13 @@ models:
 evaluation:
   repeats: 2
   cv_folds: 3
+# Coarse grains (r = 0.04 m, twice the default) in the calibration and on the DEM terrain:
+# the quick shear box keeps its 7.5 grain diameters (0.6 m), at half the cost of r = 0.02 m,
+# and a DEM co-simulation (with --configfile config/quick.yaml config/dem.yaml) takes a minute.
 calibration:
   n_sets: 6
   n_train: 4
-  shear: {preset: quick}
+  shear: {preset: quick, overrides: {radius: 0.04, length: 0.6, width: 0.6}}
   svm: {n_iter: 4, cv: 2}
+cosim:
+  dem: {radius: 0.04, depth: 0.32}

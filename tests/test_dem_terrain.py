@@ -168,6 +168,44 @@ def test_symmetric_pair_mirrors_one_patch() -> None:
         DemTerrain(GEOM, MICRO, 0.0, sym, dt=3e-3, n_wheels=3)
 
 
+def test_lugs_turn_with_the_wheel_and_sum_onto_it() -> None:
+    """Tread bars: prescribed on the carcass at even angles, turning with the wheel's pose and
+    moving with its twist; their reactions add to the wheel's force, their torques and levers
+    to its moment about the centre."""
+    lug = DemTerrainSettings(**{**SMALL.to_dict(), "lugs": 8, "lug_height": 0.03})
+    t = DemTerrain(GEOM, MICRO, 0.0, lug, dt=3e-3, n_wheels=1, seed=4)
+    t.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))
+    s = t.solver
+    assert s.nb == 5 + 1 + 8 and t._lug_ids.shape == (1, 8)
+    assert s.bodies[t._wheel_ids[0]].size[0] == pytest.approx(GEOM.radius - 0.03)
+    phi, spin, v = 0.3, 5.0, np.array([2.0, 0.0, -0.1])
+    rot = np.array(
+        [[[math.cos(phi), 0, math.sin(phi)], [0, 1, 0], [-math.sin(phi), 0, math.cos(phi)]]]
+    )
+    kin = WheelKinematics(np.array([[0.2, 0.1, 0.25]]), rot, v[None], np.array([[0.0, spin, 0.0]]))
+    ids, pos, quat, vel, om = t._wheel_body_states(kin)
+    assert len(ids) == 9
+    lever = pos[1:] - pos[0]
+    np.testing.assert_allclose(np.linalg.norm(lever, axis=1), GEOM.radius - 0.015, rtol=1e-12)
+    ang = np.sort(np.mod(np.arctan2(lever[:, 0], lever[:, 2]) - phi + 1e-9, 2 * math.pi)) - 1e-9
+    np.testing.assert_allclose(ang, 2 * math.pi * np.arange(8) / 8, atol=1e-12)
+    np.testing.assert_allclose(vel[1:], v + np.cross([0.0, spin, 0.0], lever), rtol=1e-12)
+    np.testing.assert_allclose(om, np.tile([0.0, spin, 0.0], (9, 1)))
+    # synthetic reactions: equal and opposite tangential forces on two opposite bars
+    f = np.zeros((s.nb, 3))
+    tq = np.zeros((s.nb, 3))
+    f[t._wheel_ids[0]] = (10.0, 0.0, 500.0)
+    f[t._lug_ids[0, 0]] = (100.0, 0.0, 0.0)
+    f[t._lug_ids[0, 4]] = (-100.0, 0.0, 0.0)
+    tq[t._lug_ids[0, 1]] = (0.0, -7.0, 0.0)
+    force, torque = t._wheel_wrenches(f, tq)
+    np.testing.assert_allclose(force[0], (10.0, 0.0, 500.0), atol=1e-9)
+    couple = np.cross(t._lever[0, 0], f[t._lug_ids[0, 0]]) * 2.0
+    np.testing.assert_allclose(torque[0], couple + (0.0, -7.0, 0.0), atol=1e-9)
+    with pytest.raises(ValueError, match="lugs"):
+        DemTerrainSettings(lugs=-1)
+
+
 def test_slope_rotates_gravity() -> None:
     t = DemTerrain(GEOM, MICRO, 20.0, SMALL, dt=3e-3, n_wheels=1, seed=1)
     t.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))

@@ -201,6 +201,25 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
         d = pd.read_parquet(m)
         soils |= set(d.loc[d["terrain_id"].isin(new), "soil_id"])
     assert 5 in soils
+    # DEM co-simulations for real, through to an aggregated dataset: the two terrains of val_2
+    # on the coarse quick grains, each continuing its Bekker-Wong steady state, with a short
+    # steady test (about a minute for both)
+    (wd / "config" / "demrun.yaml").write_text(
+        "cosim:\n  terrain: dem\n  settings: {t_min: 1.0, steady_window: 0.5, t_max: 2.5}\n"
+    )
+    target = "results/datasets/val_2.parquet"
+    res = run_snakemake(
+        wd, "-j2", target, "--configfile", "config/quick.yaml", "config/soil.yaml",
+        "config/demrun.yaml",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stdout + res.stderr
+    d = pd.read_parquet(wd / target)
+    print(d[["terrain_id", "slope_deg", "status", "v_kmh", "initial_speed", "wall_time"]])
+    assert len(d) == 2 and d["terrain"].eq("dem").all()
+    assert d["particles"].gt(0).all() and d["micro_mu"].notna().all()
+    assert d["initial_speed"].ge(0.0).all() and d["sim_time"].le(2.5 + 1e-6).all()
+    usable = d["status"].isin(["ok", "immobilised"])
+    assert d.loc[usable, "v_kmh"].ge(0).all() and d.loc[~usable, "v_kmh"].isna().all()
 
 
 def _new_terrains(results: Path, since: float = 0.0) -> tuple[set[str], set[str]]:

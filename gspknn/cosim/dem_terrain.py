@@ -29,6 +29,13 @@ it, grain noise gives the wheels unequal forces, and a vehicle with no steering 
 hold the line) yaws and drifts off its patches within metres; the symmetry also halves the
 particle count.
 
+Tread (``lugs`` > 0): the tyre is a cylinder of the carcass radius (radius - lug_height) with
+``lugs`` box bars of ``lug_height`` x ``lug_thickness`` across its width, evenly spaced, that
+turn with the wheel (prescribed bodies too; their reactions are summed onto the wheel, torques
+about its centre). Spheres on a smooth rigid cylinder roll under it and carry little shear, so
+a smooth tyre gets far less traction than the Wong-Reece model of the same (c, phi); bars that
+trap grains between them shear the soil itself, as a tyre's tread and Chrono's meshed tyres do.
+
 The bed is generated on a jittered lattice, settled under gravity normal to the bed with a low
 preparation friction and no cohesion (as the shear samples), its surface moved to z = 0, and the
 terrain's micro-parameters switched on with gravity rotated by the slope; a short relaxation
@@ -52,6 +59,7 @@ from gspknn.cosim.terrains import (
 )
 
 _G = 9.81
+_SCAN_INTERVAL = 5e-3  # s between two scans for grains thrown out of their patch
 
 
 @dataclass(frozen=True)
@@ -68,6 +76,13 @@ class DemTerrainSettings:
     lead: float = 0.6  # m, shift once the wheel centre is this close to the patch front
     behind: float = 0.5  # m, the wheel centre's initial distance from the patch's rear wall
     wheel_friction: float = 0.8  # tyre-grain sliding friction
+    # tyre-grain rolling resistance; None: the soil's own mu_r (module docstring)
+    wheel_rolling_friction: float | None = None
+    wheel_adhesive: bool = False  # the soil's cohesion also acts between tyre and grains
+    # tread (module docstring): bars across the tyre, evenly spaced around it; 0: a smooth tyre
+    lugs: int = 0
+    lug_height: float = 0.02  # m, radial; the tyre's carcass radius is the radius minus this
+    lug_thickness: float = 0.02  # m, along the circumference
     settle_time: float = 1.0  # s, cap of the gravity deposition
     relax_time: float = 0.05  # s with the terrain's parameters before the vehicle arrives
     skin: float = 0.6  # Verlet skin, fraction of the mean radius
@@ -94,11 +109,15 @@ class DemTerrainSettings:
                 raise ValueError(f"cosim.dem.{name} must be positive, got {getattr(self, name)}")
         if self.margin < 0.0 or self.wheel_friction < 0.0:
             raise ValueError("cosim.dem.margin and cosim.dem.wheel_friction must be >= 0")
+        if self.wheel_rolling_friction is not None and self.wheel_rolling_friction < 0.0:
+            raise ValueError("cosim.dem.wheel_rolling_friction must be >= 0")
         if self.lead + self.behind + self.shift > self.patch_length:
             raise ValueError(
                 "cosim.dem: lead + behind + shift must not exceed patch_length "
                 f"({self.lead} + {self.behind} + {self.shift} > {self.patch_length})"
             )
+        if self.lugs < 0 or (self.lugs and not (self.lug_height > 0 and self.lug_thickness > 0)):
+            raise ValueError("cosim.dem: lugs must be >= 0, with positive lug_height/thickness")
         if self.depth < 4.0 * self.radius:
             raise ValueError("cosim.dem.depth must be at least two grain diameters")
 
@@ -196,6 +215,7 @@ class DemTerrain:
         self._torque: np.ndarray | None = None
         self._template: np.ndarray | None = None
         self._rng = np.random.default_rng([self.seed, 41])
+        self._exchanges = 0
 
     @property
     def failure_types(self) -> tuple[type[Exception], ...]:
@@ -219,7 +239,7 @@ class DemTerrain:
         self._kin = wheels
         if self._force is None:
             cf = self.solver.contact_forces()
-            self._set_wrenches(cf.body_force[self._wheel_ids], cf.body_torque[self._wheel_ids])
+            self._set_wrenches(*self._wheel_wrenches(cf.body_force, cf.body_torque))
         f = _frames(wheels)
         sinkage = np.maximum(0.0, self.geometry.radius - wheels.position[:, 2])
         slip = kinematic_slip(f.spin, self.geometry.radius, f.vx, 0.05)
@@ -236,24 +256,65 @@ class DemTerrain:
             raise ValueError(f"exchange step {dt} differs from the terrain's {self.dt_exchange}")
         s = self.solver
         w = self._kin
-        on = self._on_patch
-        pos = w.position[on] - self._offsets()
-        s.set_body_states(
-            self._wheel_ids,
-            pos,
-            _quat_from_matrix(w.rotation[on]),
-            w.velocity[on],
-            w.angular_velocity[on],
-        )
+        s.set_body_states(*self._wheel_body_states(w))
         s.reset_body_forces()
         s.step(self._steps_per_exchange)
         f, t = s.body_forces()
-        self._set_wrenches(f[self._wheel_ids], t[self._wheel_ids])
+        self._set_wrenches(*self._wheel_wrenches(f, t))
         self.stats.dem_steps += self._steps_per_exchange * s.substeps
         self.stats.rebuilds = s.n_rebuilds
         self._maintain(w)
 
     # ------------------------------------------------------------------ internals
+
+    def _lug_frames(self, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Lug centres relative to their wheel centres, (n_on, lugs, 3), and lug quaternions,
+        (n_on, lugs, 4), for the wheels' rotation matrices (n_on, 3, 3)."""
+        from scipy.spatial.transform import Rotation
+
+        st = self.settings
+        n_on, n = len(rotation), st.lugs
+        th = 2.0 * math.pi * np.arange(n) / n
+        rc = self.geometry.radius - 0.5 * st.lug_height
+        local = np.stack([rc * np.sin(th), np.zeros(n), rc * np.cos(th)], axis=1)
+        lever = np.einsum("wij,kj->wki", rotation, local)
+        rw = Rotation.from_matrix(np.repeat(rotation, n, axis=0))
+        rk = Rotation.from_rotvec(np.tile(np.stack([0 * th, th, 0 * th], axis=1), (n_on, 1)))
+        return lever, (rw * rk).as_quat().reshape(n_on, n, 4)
+
+    def _wheel_body_states(self, w: WheelKinematics) -> tuple[np.ndarray, ...]:
+        """Body ids, solver-frame positions, quaternions, velocities and angular velocities of
+        the wheels on patches (and their lugs) for ``set_body_states``."""
+        on = self._on_patch
+        pos = w.position[on] - self._offsets()
+        quat = _quat_from_matrix(w.rotation[on])
+        vel, om = w.velocity[on], w.angular_velocity[on]
+        if not self.settings.lugs:
+            return self._wheel_ids, pos, quat, vel, om
+        lever, lq = self._lug_frames(w.rotation[on])
+        self._lever = lever
+        n = self.settings.lugs
+        lpos = (pos[:, None, :] + lever).reshape(-1, 3)
+        lvel = (vel[:, None, :] + np.cross(om[:, None, :], lever)).reshape(-1, 3)
+        lom = np.repeat(om, n, axis=0)
+        ids = np.concatenate([self._wheel_ids, self._lug_ids.reshape(-1)])
+        return (
+            ids,
+            np.concatenate([pos, lpos]),
+            np.concatenate([quat, lq.reshape(-1, 4)]),
+            np.concatenate([vel, lvel]),
+            np.concatenate([om, lom]),
+        )
+
+    def _wheel_wrenches(self, f: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force and torque (about the wheel centre) on each wheel on a patch, lugs included
+        (levers of the pose set for the step)."""
+        force, torque = f[self._wheel_ids].copy(), t[self._wheel_ids].copy()
+        if self.settings.lugs:
+            fl, tl = f[self._lug_ids], t[self._lug_ids]
+            force += fl.sum(axis=1)
+            torque += (tl + np.cross(self._lever, fl)).sum(axis=1)
+        return force, torque
 
     def _set_wrenches(self, force: np.ndarray, torque: np.ndarray) -> None:
         """Wrenches of all wheels from those of the wheels on patches (mirrored if symmetric:
@@ -327,28 +388,60 @@ class DemTerrain:
             patches.append(_Patch(offset, y0, np.arange(n0, n0 + len(x_bed))))
         n_on = len(self._on_patch)
         self._wheel_ids = np.arange(len(bodies), len(bodies) + n_on)
+        tyre = {
+            "mu": st.wheel_friction,
+            "mu_r": st.wheel_rolling_friction,
+            "adhesive": st.wheel_adhesive,
+        }
+        carcass = self.geometry.radius - (st.lug_height if st.lugs else 0.0)
         for k, wk in enumerate(self._on_patch):
             bodies.append(
                 Body(
                     "cylinder",
                     wheels.position[wk] - patches[k].offset,
-                    (self.geometry.radius, 0.5 * self.geometry.width, 0.0),
-                    mu=st.wheel_friction,
-                    mu_r=0.0,
+                    (carcass, 0.5 * self.geometry.width, 0.0),
                     name=f"wheel_{k}",
+                    **tyre,
                 )
             )
+        self._lug_ids = np.arange(len(bodies), len(bodies) + n_on * st.lugs).reshape(n_on, -1)
+        self._lever = np.zeros((n_on, st.lugs, 3))
+        if st.lugs:
+            lever, lq = self._lug_frames(wheels.rotation[self._on_patch])
+            half = (0.5 * st.lug_thickness, 0.5 * self.geometry.width, 0.5 * st.lug_height)
+            for k, wk in enumerate(self._on_patch):
+                for j in range(st.lugs):
+                    bodies.append(
+                        Body(
+                            "box",
+                            wheels.position[wk] - patches[k].offset + lever[k, j],
+                            half,
+                            rotation=tuple(lq[k, j]),
+                            name=f"lug_{k}_{j}",
+                            **tyre,
+                        )
+                    )
         x = np.concatenate(xs)
         r = np.concatenate(rs)
         th = math.radians(self.slope_deg)
         # DEM step: a whole number of steps per exchange step, few enough substeps per solver
-        # step that a wheel at max_wheel_speed stays inside its skin budget
+        # step (between two guard checks) that a wheel at max_wheel_speed and a grain at the
+        # guard's max_speed stay inside their skin budgets: a grain flung by the rim can then
+        # never outrun its neighbour list unnoticed (it would trip the speed guard first)
         m_min = float(particle_masses(r, st.density).min())
         dt_max = st.dt_fraction * critical_time_step(self.micro, m_min)
         skin = st.skin * float(r.mean())
         gap_pp = ADHESION_RANGE * 0.5 * float(r.max())
-        max_body = skin - ADHESION_RANGE * float(r.max()) - 0.5 * (skin - gap_pp)
-        k_steps = max(1, math.ceil(st.max_wheel_speed * self.dt_exchange / (0.4 * max_body)))
+        max_disp = 0.5 * (skin - gap_pp)  # a grain's budget (DemSolver.max_disp)
+        max_body = skin - ADHESION_RANGE * float(r.max()) - max_disp
+        # a lug's surface moves at up to the speed plus the rim speed, and its bounding sphere
+        # turns with the wheel
+        body_speed = st.max_wheel_speed
+        if st.lugs:
+            rb = float(np.linalg.norm([st.lug_thickness, self.geometry.width, st.lug_height]))
+            body_speed *= 2.0 + 0.5 * rb / self.geometry.radius
+        t_check = min(0.4 * max_body / body_speed, 0.4 * max_disp / st.max_speed)
+        k_steps = max(1, math.ceil(self.dt_exchange / t_check))
         sub = max(1, math.ceil(self.dt_exchange / (dt_max * k_steps)))
         dt_dem = self.dt_exchange / (k_steps * sub)
         settings = SolverSettings(
@@ -367,22 +460,37 @@ class DemTerrain:
         self._template_r = r_bed[front]
         # let the terrain's own parameters (cohesion) act before the vehicle arrives, wheels
         # parked above the surface
-        park = wheels.position[self._on_patch] - self._offsets() + np.array([0.0, 0.0, 0.5])
-        zero = np.zeros((n_on, 3))
-        quat = np.tile([0.0, 0.0, 0.0, 1.0], (n_on, 1))
-        self.solver.set_body_states(self._wheel_ids, park, quat, zero, zero)
+        lift = np.array([0.0, 0.0, 0.5])
+        ids, pos, quat, _, _ = self._wheel_body_states(
+            WheelKinematics(wheels.position + lift, wheels.rotation, 0 * wheels.velocity,
+                            0 * wheels.angular_velocity)
+        )  # fmt: skip
+        zero = np.zeros((len(ids), 3))
+        self.solver.set_body_states(ids, pos, quat, zero, zero)
         self.solver.advance(st.relax_time)
         self.stats.particles = self.solver.n
         self.stats.dt_dem = dt_dem
         self.stats.settle_wall_s = time.perf_counter() - t0
 
     def _maintain(self, w: WheelKinematics) -> None:
-        """Re-seed escaped grains and shift the patches whose wheel nears the front."""
+        """Re-seed escaped grains (a scan every ``_SCAN_INTERVAL`` s of simulated time, or
+        with a shift) and shift the patches whose wheel nears the front. Particle positions are
+        read from the device only then."""
         st = self.settings
+        L, W = st.patch_length, self.width
+        self._exchanges += 1
+        self._check_sideways(w)
+        shifting = False
+        for k, p in enumerate(self.patches):
+            wk = self._on_patch[k]
+            if w.position[wk, 0] - p.offset[0] > L - st.lead:
+                shifting = True
+        every = max(1, round(_SCAN_INTERVAL / self.dt_exchange))
+        if not shifting and self._exchanges % every:
+            return
         s = self.solver
         x = s.positions()
         r = s.radii.copy()
-        L, W = st.patch_length, self.width
         moved: list[np.ndarray] = []
         changed = False
         for k, p in enumerate(self.patches):
@@ -404,10 +512,6 @@ class DemTerrain:
                 changed = True
             wk = self._on_patch[k]
             wheel_x = w.position[wk, 0] - p.offset[0]
-            if abs(w.position[wk, 1] - p.offset[1] - (p.y0 + 0.5 * W)) > st.margin:
-                from gspknn.dem.solver import DemError
-
-                raise DemError(f"wheel {k} left its soil patch sideways (margin {st.margin} m)")
             while wheel_x > L - st.lead:
                 ids = self._shift(x, p, r)
                 moved.append(ids)
@@ -415,6 +519,15 @@ class DemTerrain:
                 changed = True
         if changed:
             s.relocate_particles(x, np.concatenate(moved), r)
+
+    def _check_sideways(self, w: WheelKinematics) -> None:
+        st = self.settings
+        for k, p in enumerate(self.patches):
+            wk = self._on_patch[k]
+            if abs(w.position[wk, 1] - p.offset[1] - (p.y0 + 0.5 * self.width)) > st.margin:
+                from gspknn.dem.solver import DemError
+
+                raise DemError(f"wheel {wk} left its soil patch sideways (margin {st.margin} m)")
 
     def _drop_positions(self, x: np.ndarray, p: _Patch, n: int) -> np.ndarray:
         """Positions above the front slab of patch p, stacked clear of the surface."""

@@ -350,7 +350,8 @@ def simulate_vmax(
     ``gspknn.cosim.dem_terrain``: ``micro`` are the terrain's calibrated micro-parameters,
     ``dem`` its fidelity settings, ``seed`` the particle generation's; unless ``dem`` turns
     ``warm_start`` off or ``settings`` give an initial speed, the run continues the steady state
-    of the same terrain on Bekker-Wong soil, whose wall time is included). ``settings`` and
+    of the same terrain on Bekker-Wong soil under the default protocol, whose wall time is
+    included; without a Bekker-Wong steady state the vehicle starts from rest). ``settings`` and
     ``vehicle`` may be dataclasses or JSON-like dicts.
     """
     st = settings if isinstance(settings, CosimSettings) else CosimSettings.from_dict(settings)
@@ -369,7 +370,7 @@ def simulate_vmax(
                 phi_deg,
                 slope_deg,
                 "bekker",
-                replace(st, trajectory=False),
+                CosimSettings(dt=st.dt),  # the default protocol: a shortened one is for DEM
                 vehicle=p,
                 pressure_sinkage=pressure_sinkage,
             )

@@ -356,6 +356,33 @@ def update_bodies(
 
 
 @wp.kernel
+def apply_body_states(
+    stage: wp.array2d[float],
+    body_x: wp.array[wp.vec3],
+    body_q: wp.array[wp.quat],
+    body_v_set: wp.array[wp.vec3],
+    body_vel: wp.array[wp.vec3],
+    body_omega: wp.array[wp.vec3],
+    body_disp: wp.array[float],
+):
+    """Scatter staged rows (body index, position, quaternion x y z w, velocity, angular
+    velocity; index < 0: unused row) onto the bodies; each jump from the integrated position is
+    added to the body's skin budget."""
+    j = wp.tid()
+    b = int(stage[j, 0])
+    if b < 0:
+        return
+    p = wp.vec3(stage[j, 1], stage[j, 2], stage[j, 3])
+    body_disp[b] = body_disp[b] + wp.length(p - body_x[b])
+    body_x[b] = p
+    body_q[b] = wp.quat(stage[j, 4], stage[j, 5], stage[j, 6], stage[j, 7])
+    v = wp.vec3(stage[j, 8], stage[j, 9], stage[j, 10])
+    body_v_set[b] = v
+    body_vel[b] = v
+    body_omega[b] = wp.vec3(stage[j, 11], stage[j, 12], stage[j, 13])
+
+
+@wp.kernel
 def guard_state(
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
@@ -611,6 +638,15 @@ class DemSolver:
         self.body_rbound = wp.array(rb, dtype=float)
         self.body_disp = wp.zeros(nb, dtype=float)
         self._sum_substeps = 0
+        # set_body_states: one staged upload, and host copies of what it prescribed (pose,
+        # velocity, time) that predict a prescribed body's integrated position without a read
+        self._body_stage = wp.zeros((nb, 14), dtype=float)
+        self._stage_host = np.full((nb, 14), -1.0, dtype=np.float32)
+        self._set_x = np.zeros((nb, 3))
+        self._set_v = np.zeros((nb, 3))
+        self._set_t = np.zeros(nb)
+        self._set_valid = np.zeros(nb, dtype=bool)
+        self._body_disp_seen = np.zeros(nb)  # the skin used, as of the last check
 
     def _record_launches(self) -> None:
         """Pre-pack the launches of both parities (replayed without argument packing)."""
@@ -762,6 +798,7 @@ class DemSolver:
         self._launch_build[new].launch()
         self._cur = new
         self.body_disp.zero_()
+        self._body_disp_seen[:] = 0.0
         self._need_rebuild = False
         self.n_rebuilds += 1
 
@@ -833,6 +870,7 @@ class DemSolver:
     ) -> None:
         """Prescribe a body's linear (m/s) and/or angular (rad/s) velocity."""
         b = self._body_index(body)
+        self._set_valid[b] = False
         if velocity is not None:
             self._set_row(self.body_v_set, b, np.asarray(velocity, np.float32))
             self._set_row(self.body_vel, b, np.asarray(velocity, np.float32))
@@ -852,6 +890,7 @@ class DemSolver:
         if mass < 0.0 or damping < 0.0:
             raise ValueError("body mass and damping must be non-negative")
         b = self._body_index(body)
+        self._set_valid[b] = False
         self.bodies[b].mass, self.bodies[b].damping = float(mass), float(damping)
         self._set_row(self.body_mass, b, float(mass))
         self._set_row(self.body_damping, b, float(damping))
@@ -865,6 +904,7 @@ class DemSolver:
     ) -> None:
         """Move or resize a body between steps (the neighbour list is rebuilt every step)."""
         b = self._body_index(body)
+        self._set_valid[b] = False
         if position is not None:
             self._set_row(self.body_x, b, np.asarray(position, np.float32))
         if size is not None:
@@ -886,24 +926,48 @@ class DemSolver:
     ) -> None:
         """Prescribe pose (quaternions x, y, z, w) and twist of several bodies at once, between
         steps, without a neighbour rebuild: the jump from each body's integrated pose is added
-        to its skin budget, so a large jump schedules the rebuild through the guard."""
+        to its skin budget, so a large jump schedules a rebuild. One upload and one launch; the
+        jump of a body this method prescribed last (with no mass) is predicted on the host from
+        what it set, any other body's position is read back."""
         idx = np.asarray(bodies, dtype=np.int64)
-        pos = np.asarray(position, np.float64).reshape(len(idx), 3)
-        host_x = self.body_x.numpy().astype(np.float64)
-        disp = self.body_disp.numpy().copy()
-        disp[idx] += np.linalg.norm(pos - host_x[idx], axis=1)
-        for arr, val in (
-            (self.body_x, pos),
-            (self.body_q, np.asarray(rotation, np.float64).reshape(len(idx), 4)),
-            (self.body_v_set, np.asarray(velocity, np.float64).reshape(len(idx), 3)),
-            (self.body_vel, np.asarray(velocity, np.float64).reshape(len(idx), 3)),
-            (self.body_omega, np.asarray(angular_velocity, np.float64).reshape(len(idx), 3)),
+        k = len(idx)
+        pos = np.asarray(position, np.float64).reshape(k, 3)
+        vel = np.asarray(velocity, np.float64).reshape(k, 3)
+        known = self._set_valid[idx] & np.array([self.bodies[b].mass == 0.0 for b in idx])
+        if known.all():
+            since = (self.time - self._set_t[idx])[:, None]
+            pred = self._set_x[idx] + self._set_v[idx] * since
+        else:
+            pred = self.body_x.numpy()[idx].astype(np.float64)
+        jump = np.linalg.norm(pos - pred, axis=1) + 1e-6  # float32 integration, rounding
+        st = self._stage_host
+        st[:, 0] = -1.0
+        st[:k, 0] = idx
+        st[:k, 1:4] = pos
+        st[:k, 4:8] = np.asarray(rotation, np.float64).reshape(k, 4)
+        st[:k, 8:11] = vel
+        st[:k, 11:14] = np.asarray(angular_velocity, np.float64).reshape(k, 3)
+        self._body_stage.assign(st)
+        wp.launch(
+            apply_body_states,
+            dim=k,
+            inputs=[
+                self._body_stage,
+                self.body_x,
+                self.body_q,
+                self.body_v_set,
+                self.body_vel,
+                self.body_omega,
+                self.body_disp,
+            ],
+            device=self.device,
+        )
+        self._set_x[idx], self._set_v[idx], self._set_t[idx] = pos, vel, self.time
+        self._set_valid[idx] = True
+        self._body_disp_seen[idx] += jump
+        if float(self._body_disp_seen[idx].max()) > (
+            self.settings.rebuild_fraction * self.max_body_disp
         ):
-            host = arr.numpy().copy()
-            host[idx] = val
-            arr.assign(host.astype(np.float32))
-        self.body_disp.assign(disp)
-        if float(disp[idx].max()) > self.settings.rebuild_fraction * self.max_body_disp:
             self._need_rebuild = True
 
     def relocate_particles(
@@ -1034,7 +1098,8 @@ class DemSolver:
                 "lower substeps or raise the skin",
             )
         if self.nb > 0:
-            bdisp = float(self.body_disp.numpy()[: self.nb].max())
+            self._body_disp_seen = self.body_disp.numpy()[: self.nb].astype(np.float64)
+            bdisp = float(self._body_disp_seen.max())
             if bdisp > self.max_body_disp:
                 raise SimulationUnstable(
                     "skin", f"a body moved {bdisp:.3g} m since the last neighbour rebuild at {t}"
@@ -1146,6 +1211,7 @@ class DemSolver:
             wp.copy(a, snap.arrays[k])
         self.time, self._cur, self.n_steps = snap.time, snap.parity, snap.n_steps
         self._need_rebuild = True
+        self._set_valid[:] = False
         if snap.micro is not None:
             self.micro = snap.micro
         for bd, size in zip(self.bodies, snap.body_sizes, strict=True):

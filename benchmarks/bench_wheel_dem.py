@@ -1,0 +1,124 @@
+"""Single-wheel test on the DEM terrain against the Wong-Reece model of the same (c, phi): the
+HMMWV wheel under a constant load, towed at a constant speed with a prescribed slip, free to
+sink; prints the sinkage, the drawbar-pull coefficient DP/W and the driving torque over the
+second half of the run, beside Wong-Reece's at the sinkage where it carries the same load, and
+the wall time.
+
+    python benchmarks/bench_wheel_dem.py --slips 0 0.2 0.5
+    python benchmarks/bench_wheel_dem.py --slips 0.2 --dem '{"lugs": 20, "lug_height": 0.03}'
+    python benchmarks/bench_wheel_dem.py --device cuda:0 --dem '{"radius": 0.015}'
+
+The soil is the default shear table's (c = 12.3 kPa, phi = 44.3 deg for these micro-parameters,
+r = 0.02 m grains); other grain sizes keep the micro-parameters (trends only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+from scipy.optimize import brentq  # noqa: E402
+
+from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
+from gspknn.cosim.terrains import BekkerSoil, WheelGeometry, WheelKinematics, wong_reece  # noqa: E402
+from gspknn.dem import MicroParams  # noqa: E402
+from gspknn.vehicle import HMMWVParams  # noqa: E402
+
+MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
+C_KPA, PHI_DEG = 12.3, 44.3
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]])
+
+
+def run(slip: float, speed: float, load: float, mass: float, distance: float, dem: dict) -> dict:
+    """One towed-wheel run: settle under the load for 0.15 s, then tow ``distance`` metres."""
+    veh = HMMWVParams()
+    geom = WheelGeometry(veh.tire_radius, veh.tire_width)
+    st = DemTerrainSettings.from_dict({"symmetric": False, **dem})
+    terr = DemTerrain(geom, MICRO, 0.0, st, dt=st.exchange_dt, n_wheels=1, seed=3)
+    dt = st.exchange_dt
+    spin = speed / ((1.0 - slip) * geom.radius)
+    x, z, vz, ang = 0.0, geom.radius, 0.0, 0.0
+    n_settle = round(0.15 / dt)
+    rows = []
+    t0 = time.perf_counter()
+    for k in range(n_settle + round(distance / speed / dt)):
+        moving = k >= n_settle
+        vx, om = (speed, spin) if moving else (0.0, 0.0)
+        kin = WheelKinematics(
+            np.array([[x, 0.0, z]]), _rot_y(ang), np.array([[vx, 0.0, vz]]),
+            np.array([[0.0, om, 0.0]]),
+        )  # fmt: skip
+        w = terr.contact(kin)
+        terr.step(dt)
+        vz += dt * (w.force[0, 2] - load) / mass
+        if not moving:  # damped settling
+            vz *= 0.97 ** (dt / 3e-3)
+        z, x, ang = z + dt * vz, x + dt * vx, ang + dt * om
+        if moving:
+            rows.append((geom.radius - z, w.force[0, 0], w.force[0, 2], w.torque[0, 1]))
+    wall = time.perf_counter() - t0
+    late = np.array(rows[len(rows) // 2 :])
+    soil = BekkerSoil.from_c_phi(C_KPA, PHI_DEG)
+
+    def wr(zz: float) -> dict:
+        return wong_reece(np.array([zz]), np.array([slip]), geom.radius, geom.width, soil)
+
+    z_wr = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-6, 0.9 * geom.radius)
+    s = terr.stats
+    return {
+        "slip": slip,
+        "sinkage_mm": 1e3 * late[:, 0].mean(),
+        "dp_w": late[:, 1].mean() / load,
+        "fz_w": late[:, 2].mean() / load,
+        "torque": -late[:, 3].mean(),
+        "wr_sinkage_mm": 1e3 * z_wr,
+        "wr_dp_w": wr(z_wr)["DP"][0] / load,
+        "wr_torque": wr(z_wr)["T"][0],
+        "grains": s.particles,
+        "wall_s": wall,
+        "psteps": s.particles * s.dem_steps / max(wall - s.settle_wall_s, 1e-9),
+        "device": terr.solver.device,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--slips", type=float, nargs="+", default=[0.0, 0.2, 0.5])
+    p.add_argument("--speed", type=float, default=2.0, help="m/s")
+    p.add_argument("--load", type=float, default=6000.0, help="N on the wheel")
+    p.add_argument("--mass", type=float, default=80.0, help="kg, the wheel's vertical inertia")
+    p.add_argument("--distance", type=float, default=1.2, help="m towed")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
+    args = p.parse_args(argv)
+    dem = {**args.dem, "device": args.device}
+    print(f"soil c = {C_KPA} kPa, phi = {PHI_DEG} deg; load {args.load:.0f} N; dem {dem}")
+    print("slip  sinkage_mm  DP/W    torque_Nm | WR: sinkage_mm  DP/W    torque_Nm |", end="")
+    print(" grains  wall_s")
+    for slip in args.slips:
+        r = run(slip, args.speed, args.load, args.mass, args.distance, dem)
+        print(
+            f"{slip:4.2f}  {r['sinkage_mm']:10.1f}  {r['dp_w']:+.3f}  {r['torque']:9.0f} |"
+            f"     {r['wr_sinkage_mm']:10.1f}  {r['wr_dp_w']:+.3f}  {r['wr_torque']:9.0f} |"
+            f" {r['grains']:6d}  {r['wall_s']:6.1f}  ({r['psteps']:.2e} particle-steps/s,"
+            f" {r['device']})",
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
