@@ -4,8 +4,9 @@ moving particle patches, at the default fidelity or with ``--dem`` overrides (JS
 A full v_max run needs tens of simulated seconds (t_min 3 s, a 2 s steady window, the launch);
 this benchmark runs ``--t-max`` simulated seconds of the launch and prints the build (bed
 generation and settling) and stepping times separately, wall seconds per simulated second, the
-DEM particle-steps per second, and the projection to a 20 s run (the median time to a steady
-state on Bekker-Wong soil is about 15-20 s).
+DEM particle-steps per second, and the projections to a 20 s run from rest (the median time
+to a steady state on Bekker-Wong soil is about 15-20 s) and to a 4 s warm-started run (the
+default: the vehicle continues its Bekker-Wong steady state, ``DemTerrainSettings.warm_start``).
 
     python benchmarks/bench_cosim_dem.py --device cuda:0 --t-max 2
     python benchmarks/bench_cosim_dem.py --device cpu --t-max 0.5
@@ -68,7 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         f" = {per_sim_s:.1f} wall s per simulated s;"
         f" {s.particles * s.dem_steps / stepping:.3e} particle-steps/s"
     )
-    print(f"projected 20 s co-simulation: {build + 20.0 * per_sim_s:.0f} s")
+    print(
+        f"projected co-simulation: {build + 20.0 * per_sim_s:.0f} s from rest (20 simulated s),"
+        f" {build + 4.0 * per_sim_s:.0f} s continuing a Bekker-Wong steady state (4 s)"
+    )
     return 0
 
 
