@@ -356,6 +356,28 @@ def update_bodies(
 
 
 @wp.kernel
+def gather_status(
+    flags: wp.array[wp.int32],
+    values: wp.array[float],
+    energy_sum: wp.array[float],
+    body_disp: wp.array[float],
+    n_bodies: int,
+    out: wp.array[float],
+):
+    """One thread: the guard's flags and values, the kinetic energy and the bodies' skin used,
+    packed for a single read-back; flags and values are cleared for the next check."""
+    for k in range(5):
+        out[k] = float(flags[k])
+        flags[k] = 0
+    for k in range(2):
+        out[5 + k] = values[k]
+        values[k] = 0.0
+    out[7] = energy_sum[0]
+    for b in range(n_bodies):
+        out[8 + b] = body_disp[b]
+
+
+@wp.kernel
 def apply_body_states(
     stage: wp.array2d[float],
     body_x: wp.array[wp.vec3],
@@ -561,6 +583,7 @@ class DemSolver:
             self.flags = wp.zeros(5, dtype=wp.int32)
             self.values = wp.zeros(_VAL_COUNT, dtype=float)
             self.energy_sum = wp.zeros(1, dtype=float)
+            self._status = wp.zeros(8 + max(1, len(self.bodies)), dtype=float)
             self._alloc_bodies()
             lo, hi = x0.min(axis=0), x0.max(axis=0)
             extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
@@ -1064,12 +1087,17 @@ class DemSolver:
         neighbour rebuild when a particle or body has used its share of the skin."""
         self._launch_guard.launch()
         wp.utils.array_sum(self.energy, out=self.energy_sum)
-        # .numpy() is a view on CPU: copy before the device arrays are cleared
-        flags = self.flags.numpy().copy()
-        values = self.values.numpy().copy()
-        ke = float(self.energy_sum.numpy()[0])
-        self.flags.zero_()
-        self.values.zero_()
+        wp.launch(
+            gather_status,
+            dim=1,
+            inputs=[self.flags, self.values, self.energy_sum, self.body_disp, self.nb],
+            outputs=[self._status],
+            device=self.device,
+        )
+        status = self._status.numpy().astype(np.float64)  # the one read-back of a check
+        flags = status[:5].astype(np.int64)
+        values = status[5:7]
+        ke = float(status[7])
         t = f"t = {self.time:.6f} s (step {self.n_steps})"
         if flags[_FLAG_NONFINITE] > 0:
             raise SimulationUnstable(
@@ -1098,7 +1126,7 @@ class DemSolver:
                 "lower substeps or raise the skin",
             )
         if self.nb > 0:
-            self._body_disp_seen = self.body_disp.numpy()[: self.nb].astype(np.float64)
+            self._body_disp_seen = status[8 : 8 + self.nb].copy()
             bdisp = float(self._body_disp_seen.max())
             if bdisp > self.max_body_disp:
                 raise SimulationUnstable(
