@@ -144,7 +144,6 @@ def test_symmetric_pair_mirrors_one_patch() -> None:
     side force or yaw moment."""
     sym = DemTerrainSettings(**{**SMALL.to_dict(), "symmetric": True})
     t = DemTerrain(GEOM, MICRO, 0.0, sym, dt=3e-3, n_wheels=2, seed=4)
-    one = DemTerrain(GEOM, MICRO, 0.0, SMALL, dt=3e-3, n_wheels=1, seed=4)
 
     def pair(z: float, vz: float) -> WheelKinematics:
         k = _kin(0.0, z, 0.3, vz, 1.0)
@@ -153,8 +152,8 @@ def test_symmetric_pair_mirrors_one_patch() -> None:
                                np.repeat(k.angular_velocity, 2, 0))  # fmt: skip
 
     t.contact(pair(GEOM.radius, 0.0))
-    one.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))
-    assert len(t.patches) == 1 and t.solver.n == one.solver.n
+    assert len(t.patches) == 1 and t.solver.n == len(t.patches[0].idx)
+    assert len(t._wheel_ids) == 1  # one wheel body for the pair
     z = GEOM.radius
     for _ in range(40):  # press 2.4 cm in at 0.2 m/s while rolling forward
         w = t.contact(pair(z, -0.2))
