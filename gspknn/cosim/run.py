@@ -96,6 +96,14 @@ class CosimSettings:
     trajectory: bool = False  # keep a trajectory (t, v, slip, sinkage, ...) in the record
     trajectory_interval: float = 0.05  # s
 
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.initial_speed) and self.initial_speed >= 0.0):
+            raise ValueError(
+                f"initial_speed must be a finite speed >= 0 m/s, got {self.initial_speed}"
+            )
+        if self.initial_gear < 0 or self.initial_engine_rpm < 0.0:
+            raise ValueError("initial_gear and initial_engine_rpm must be >= 0 (0: automatic)")
+
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> CosimSettings:
         """Build from a dict (e.g. parsed JSON); unknown keys raise ``TypeError``."""
