@@ -193,9 +193,7 @@ def simulate(
     data = model.createData()
     pt = Powertrain(p.powertrain)
     vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain))
-    v0 = float(st.initial_speed)
-    if not (math.isfinite(v0) and v0 >= 0.0):
-        raise ValueError(f"initial_speed must be a finite speed >= 0 m/s, got {v0}")
+    v0 = float(st.initial_speed)  # validated by CosimSettings
     throttle_of = ThrottleController(ramp_time=0.0 if v0 > 0.0 else st.throttle_ramp)
     cos_t = math.cos(math.radians(slope_deg))
     heights = np.array([terrain.rest_height(w * cos_t) for w in p.static_wheel_loads()])

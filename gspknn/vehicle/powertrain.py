@@ -298,17 +298,21 @@ class Powertrain:
         g, b = self.p.gear_ratios[self.gear - 1], self.p.bevel_ratio
         return float(np.mean(wheel_speeds)) / (g * b)
 
+    def _decide_gear(self, gear: int, w_mean: float) -> int:
+        """One decision of the shift strategy in ``gear`` at mean wheel speed w_mean (rad/s)."""
+        p = self.p
+        if p.shift_strategy == "traction":
+            return scheduled_gear(gear, w_mean / p.bevel_ratio, p)
+        g = p.gear_ratios[gear - 1]
+        return next_gear(gear, w_mean / (g * p.bevel_ratio), p)
+
     def _select_gear(self, t: float, w_mean: float) -> None:
         """Shift decision (Chrono ChAutomaticTransmissionShafts::Synchronize order: before the
         torques), at most one shift per ``shift_latency``; a shift releases the lock-up."""
         p = self.p
         if t - self.t_last_shift < p.shift_latency:
             return
-        if p.shift_strategy == "traction":
-            new = scheduled_gear(self.gear, w_mean / p.bevel_ratio, p)
-        else:
-            g = p.gear_ratios[self.gear - 1]
-            new = next_gear(self.gear, w_mean / (g * p.bevel_ratio), p)
+        new = self._decide_gear(self.gear, w_mean)
         if new != self.gear:
             self.gear, self.t_last_shift, self.locked = new, t, False
 
@@ -331,11 +335,7 @@ class Powertrain:
         if gear == 0:
             gear = 1
             for _ in range(p.top_gear):
-                g = p.gear_ratios[gear - 1]
-                if p.shift_strategy == "traction":
-                    new = scheduled_gear(gear, wheel_speed / p.bevel_ratio, p)
-                else:
-                    new = next_gear(gear, wheel_speed / (g * p.bevel_ratio), p)
+                new = self._decide_gear(gear, wheel_speed)
                 if new == gear:
                     break
                 gear = new
