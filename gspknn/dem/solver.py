@@ -54,7 +54,12 @@ BODY_KINDS = {"plane": int(BODY_PLANE), "box": int(BODY_BOX), "cylinder": int(BO
 
 # guard flags (int slots) and values (float slots)
 _FLAG_NONFINITE, _FLAG_SPEED, _FLAG_SKIN, _FLAG_OVERFLOW, _FLAG_REBUILD = 0, 1, 2, 3, 4
+_FLAG_COUNT = 5
 _VAL_SPEED, _VAL_DISP, _VAL_COUNT = 0, 1, 2
+# the packed status of a check (gather_status): flags, values, kinetic energy, bodies' skin use
+_ST_VALUES = _FLAG_COUNT
+_ST_ENERGY = _FLAG_COUNT + _VAL_COUNT
+_ST_BODIES = _ST_ENERGY + 1
 
 
 class DemError(RuntimeError):
@@ -365,16 +370,19 @@ def gather_status(
     out: wp.array[float],
 ):
     """One thread: the guard's flags and values, the kinetic energy and the bodies' skin used,
-    packed for a single read-back; flags and values are cleared for the next check."""
-    for k in range(5):
+    packed for a single read-back (layout ``_ST_*``); flags and values are cleared for the next
+    check."""
+    nf = flags.shape[0]
+    nv = values.shape[0]
+    for k in range(nf):
         out[k] = float(flags[k])
         flags[k] = 0
-    for k in range(2):
-        out[5 + k] = values[k]
+    for k in range(nv):
+        out[nf + k] = values[k]
         values[k] = 0.0
-    out[7] = energy_sum[0]
+    out[nf + nv] = energy_sum[0]
     for b in range(n_bodies):
-        out[8 + b] = body_disp[b]
+        out[nf + nv + 1 + b] = body_disp[b]
 
 
 @wp.kernel
@@ -388,12 +396,10 @@ def apply_body_states(
     body_disp: wp.array[float],
 ):
     """Scatter staged rows (body index, position, quaternion x y z w, velocity, angular
-    velocity; index < 0: unused row) onto the bodies; each jump from the integrated position is
-    added to the body's skin budget."""
+    velocity) onto the bodies; each jump from the integrated position is added to the body's
+    skin budget."""
     j = wp.tid()
     b = int(stage[j, 0])
-    if b < 0:
-        return
     p = wp.vec3(stage[j, 1], stage[j, 2], stage[j, 3])
     body_disp[b] = body_disp[b] + wp.length(p - body_x[b])
     body_x[b] = p
@@ -580,10 +586,10 @@ class DemSolver:
             self.ht = [self._slots(cap, n, wp.vec3) for _ in range(2)]
             self.hr = [self._slots(cap, n, wp.vec3) for _ in range(2)]
             self.mat = wp.zeros(1, dtype=Material)
-            self.flags = wp.zeros(5, dtype=wp.int32)
+            self.flags = wp.zeros(_FLAG_COUNT, dtype=wp.int32)
             self.values = wp.zeros(_VAL_COUNT, dtype=float)
             self.energy_sum = wp.zeros(1, dtype=float)
-            self._status = wp.zeros(8 + max(1, len(self.bodies)), dtype=float)
+            self._status = wp.zeros(_ST_BODIES + max(1, len(self.bodies)), dtype=float)
             self._alloc_bodies()
             lo, hi = x0.min(axis=0), x0.max(axis=0)
             extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
@@ -664,7 +670,7 @@ class DemSolver:
         # set_body_states: one staged upload, and host copies of what it prescribed (pose,
         # velocity, time) that predict a prescribed body's integrated position without a read
         self._body_stage = wp.zeros((nb, 14), dtype=float)
-        self._stage_host = np.full((nb, 14), -1.0, dtype=np.float32)
+        self._stage_host = np.zeros((nb, 14), dtype=np.float32)
         self._set_x = np.zeros((nb, 3))
         self._set_v = np.zeros((nb, 3))
         self._set_t = np.zeros(nb)
@@ -963,8 +969,7 @@ class DemSolver:
         else:
             pred = self.body_x.numpy()[idx].astype(np.float64)
         jump = np.linalg.norm(pos - pred, axis=1) + 1e-6  # float32 integration, rounding
-        st = self._stage_host
-        st[:, 0] = -1.0
+        st = self._stage_host  # the launch reads its first k rows only
         st[:k, 0] = idx
         st[:k, 1:4] = pos
         st[:k, 4:8] = np.asarray(rotation, np.float64).reshape(k, 4)
@@ -1095,9 +1100,9 @@ class DemSolver:
             device=self.device,
         )
         status = self._status.numpy().astype(np.float64)  # the one read-back of a check
-        flags = status[:5].astype(np.int64)
-        values = status[5:7]
-        ke = float(status[7])
+        flags = status[:_ST_VALUES].astype(np.int64)
+        values = status[_ST_VALUES:_ST_ENERGY]
+        ke = float(status[_ST_ENERGY])
         t = f"t = {self.time:.6f} s (step {self.n_steps})"
         if flags[_FLAG_NONFINITE] > 0:
             raise SimulationUnstable(
@@ -1126,7 +1131,7 @@ class DemSolver:
                 "lower substeps or raise the skin",
             )
         if self.nb > 0:
-            self._body_disp_seen = status[8 : 8 + self.nb].copy()
+            self._body_disp_seen = status[_ST_BODIES : _ST_BODIES + self.nb].copy()
             bdisp = float(self._body_disp_seen.max())
             if bdisp > self.max_body_disp:
                 raise SimulationUnstable(
