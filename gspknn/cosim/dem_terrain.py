@@ -216,6 +216,7 @@ class DemTerrain:
         self._template: np.ndarray | None = None
         self._rng = np.random.default_rng([self.seed, 41])
         self._exchanges = 0
+        self._scan_every = max(1, round(_SCAN_INTERVAL / self.dt_exchange))
 
     @property
     def failure_types(self) -> tuple[type[Exception], ...]:
@@ -460,13 +461,11 @@ class DemTerrain:
         self._template_r = r_bed[front]
         # let the terrain's own parameters (cohesion) act before the vehicle arrives, wheels
         # parked above the surface
-        lift = np.array([0.0, 0.0, 0.5])
-        ids, pos, quat, _, _ = self._wheel_body_states(
-            WheelKinematics(wheels.position + lift, wheels.rotation, 0 * wheels.velocity,
-                            0 * wheels.angular_velocity)
-        )  # fmt: skip
-        zero = np.zeros((len(ids), 3))
-        self.solver.set_body_states(ids, pos, quat, zero, zero)
+        zero = np.zeros_like(wheels.velocity)
+        parked = WheelKinematics(
+            wheels.position + np.array([0.0, 0.0, 0.5]), wheels.rotation, zero, zero
+        )
+        self.solver.set_body_states(*self._wheel_body_states(parked))
         self.solver.advance(st.relax_time)
         self.stats.particles = self.solver.n
         self.stats.dt_dem = dt_dem
@@ -480,13 +479,9 @@ class DemTerrain:
         L, W = st.patch_length, self.width
         self._exchanges += 1
         self._check_sideways(w)
-        shifting = False
-        for k, p in enumerate(self.patches):
-            wk = self._on_patch[k]
-            if w.position[wk, 0] - p.offset[0] > L - st.lead:
-                shifting = True
-        every = max(1, round(_SCAN_INTERVAL / self.dt_exchange))
-        if not shifting and self._exchanges % every:
+        wheel_xs = w.position[self._on_patch, 0] - self._offsets()[:, 0]  # in the patch frames
+        shifting = bool((wheel_xs > L - st.lead).any())
+        if not shifting and self._exchanges % self._scan_every:
             return
         s = self.solver
         x = s.positions()
@@ -510,8 +505,7 @@ class DemTerrain:
                 moved.append(ids)
                 self.stats.escaped += len(ids)
                 changed = True
-            wk = self._on_patch[k]
-            wheel_x = w.position[wk, 0] - p.offset[0]
+            wheel_x = wheel_xs[k]
             while wheel_x > L - st.lead:
                 ids = self._shift(x, p, r)
                 moved.append(ids)
