@@ -25,5 +25,6 @@ calibration:
   n_train: 4
   shear: {preset: quick, overrides: {radius: 0.04, length: 0.6, width: 0.6}}
   svm: {n_iter: 4, cv: 2}
+  refine_rounds: 1
 cosim:
   dem: {radius: 0.04, depth: 0.32}

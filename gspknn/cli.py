@@ -254,6 +254,55 @@ def run_calibrate(args: argparse.Namespace) -> None:
     )
 
 
+def add_refine_calibration(sub: argparse._SubParsersAction) -> None:
+    p = _parser(
+        "refine-calibration",
+        sub,
+        "Refine the SVM on shear tests of its own predictions for the soils' means.",
+    )
+    p.add_argument("--table", type=Path, required=True, help="The campaign's (micro, macro).")
+    p.add_argument("--soil-table", type=Path, required=True, help="Soil table CSV.")
+    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+    p.add_argument("--device", default=None, help="Override the config's Warp device.")
+    p.add_argument("--jobs", type=int, default=1, help="Soils sheared in parallel processes.")
+    p.add_argument("--out-model", type=Path, required=True, help="The refined SVM (joblib).")
+    p.add_argument("--out-sets", type=Path, required=True, help="Parquet of the rounds' sets.")
+    p.add_argument("--out-metrics", type=Path, required=True, help="JSON of the rounds.")
+    p.set_defaults(func=run_refine_calibration)
+
+
+def run_refine_calibration(args: argparse.Namespace) -> None:
+    from gspknn.calibration import save_calibration
+    from gspknn.calibration.campaign import refine_calibration
+    from gspknn.io import InputError, atomic_path, read_parquet, write_json, write_parquet
+    from gspknn.terrain.soils import read_soil_table
+
+    params = validate_section("calibration", args.params)
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    table = read_parquet(args.table)
+    soils = read_soil_table(args.soil_table)
+    device = args.device or params["device"]
+    cal, sets, metrics = refine_calibration(
+        table, soils, params, args.seed, device, n_jobs=args.jobs
+    )
+    write_parquet(sets, args.out_sets)
+    write_json(metrics, args.out_metrics)
+    with atomic_path(args.out_model) as tmp:
+        save_calibration(cal, tmp)
+    for r in metrics["rounds"][1:]:
+        log.info(
+            "round %d: max |dc| %.2f kPa, max |dphi| %.2f deg, %d soils within the goal;"
+            " test normalised MAE %.4f",
+            r["round"],
+            r["max_abs_dc_kpa"],
+            r["max_abs_dphi_deg"],
+            r["n_within_goal"],
+            r["nmae_test"],
+        )
+
+
 def add_roundtrip(sub: argparse._SubParsersAction) -> None:
     p = _parser("roundtrip", sub, "Predict micro-parameters for each soil, shear them, compare.")
     p.add_argument("--model", type=Path, required=True, help="The SVM (joblib).")
@@ -775,6 +824,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     add_calibration_design,
     add_shear,
     add_calibrate,
+    add_refine_calibration,
     add_roundtrip,
     add_cosim,
     add_collect,

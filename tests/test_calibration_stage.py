@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gspknn.calibration.campaign import fit_svm, micro_design, shear_settings
+from gspknn.calibration.campaign import fit_svm, micro_design, refine_calibration, shear_settings
+from gspknn.calibration.svm import predict_micro
 from gspknn.cli import EXIT_BAD_INPUT, main
 from gspknn.config import ConfigError, validate_section
 from gspknn.dem.params import MICRO_NAMES
@@ -55,6 +56,60 @@ def test_svm_recovers_the_identifiable_parameters() -> None:
     assert m["nmae_test"] < 0.3
     with pytest.raises(ValueError, match="usable shear sets"):
         fit_svm(table, 39, {"n_iter": 2, "cv": 2}, seed=0)
+
+
+def _saturating_macro(micro: dict[str, float], seed: int) -> tuple[float, float]:
+    """A micro -> macro map with a friction angle that saturates in mu, as frictional grains
+    do: a global fit is biased near the soils, which is what the refinement must mend."""
+    noise = np.random.default_rng(seed).normal(0.0, [0.05, 0.1])
+    phi = 12 + 30 * (1 - np.exp(-6 * micro["mu"])) + 50 * micro["mu_r"] + noise[1]
+    c = 0.2e-3 * micro["cohesion"] + 5 * micro["mu"] + noise[0]
+    return float(c), float(phi)
+
+
+def _fake_shear(micro, params, seed, device):
+    """Stands in for shear_record (same signature and record); the sixth call fails."""
+    _fake_shear.calls += 1
+    if _fake_shear.calls == 6:
+        return {**micro, "c_kpa": np.nan, "phi_deg": np.nan, "r2": np.nan, "status": "failed"}, None
+    c, phi = _saturating_macro(micro, seed)
+    return {**micro, "c_kpa": c, "phi_deg": phi, "r2": 1.0, "status": "ok"}, None
+
+
+def test_refinement_mends_the_fit_near_the_soils() -> None:
+    rng = np.random.default_rng(4)
+    table = micro_design(load_config()["calibration"]["ranges"], 40, seed=3)
+    macro = [_saturating_macro(r, int(rng.integers(2**31))) for r in table.to_dict("records")]
+    table[["c_kpa", "phi_deg"]] = macro
+    table["status"] = "ok"
+    soils = pd.DataFrame(
+        {
+            "soil_id": [1, 2, 3, 4],
+            "c_mean_kpa": [6.8, 11.2, 9.0, 14.0],
+            "phi_mean_deg": [33.9, 31.0, 26.0, 38.0],
+        }
+    )
+    params = {"n_train": 30, "svm": {"n_iter": 8, "cv": 3}, "refine_rounds": 3}
+    _fake_shear.calls = 0
+    cal, sets, metrics = refine_calibration(table, soils, params, 0, "cpu", shear=_fake_shear)
+    assert _fake_shear.calls == 12 and sets["round"].tolist() == [1] * 4 + [2] * 4 + [3] * 4
+    # the SVRs are the Latin-hypercube fit's: the test sets never trained them
+    assert metrics["n_train"] == 30 and metrics["n_test"] == 10
+    assert [r["n_failed"] for r in metrics["rounds"][1:]] == [0, 1, 0]
+    err = sets.assign(e=sets["dphi_deg"].abs() / 1.5 + sets["dc_kpa"].abs())
+    first, last = err[err["round"] == 1], err[err["round"] == 3]
+    # round 1 shears the plain fit's picks; two corrections later they are closer
+    assert last["e"].mean() < 0.5 * first["e"].mean()
+    assert last["within_goal"].sum() > first["within_goal"].sum()
+    # the correction is the last queries' offset at the soils, and fades away from them
+    q = sets[sets["round"] == 3][["c_query_kpa", "phi_query_deg"]].to_numpy()
+    offsets = q - soils[["c_mean_kpa", "phi_mean_deg"]].to_numpy()
+    plain, _, m0 = refine_calibration(table, soils, {**params, "refine_rounds": 0}, 0, "cpu")
+    assert m0["rounds"] == [{"round": 0, **{k: m0[k] for k in m0 if k != "rounds"}}]
+    far = (40.0, 45.0)
+    np.testing.assert_allclose(predict_micro(cal, *far), predict_micro(plain, *far), rtol=1e-6)
+    assert not np.allclose(predict_micro(cal, 9.0, 26.0), predict_micro(plain, 9.0, 26.0))
+    assert np.abs(offsets).max() > 0
 
 
 def test_config_checks_and_missing_model(tmp_path, capsys) -> None:

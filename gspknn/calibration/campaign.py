@@ -7,6 +7,7 @@ Pure functions over DataFrames; the CLI reads and writes the files.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -14,13 +15,20 @@ import pandas as pd
 from joblib import Parallel, delayed
 from scipy.stats import qmc
 
-from gspknn.calibration.svm import fit_calibration, normalised_mae, predict_micro
+from gspknn.calibration.svm import (
+    fit_calibration,
+    normalised_mae,
+    predict_micro,
+    with_query_correction,
+)
 from gspknn.dem import MicroParams
 from gspknn.dem.params import MICRO_NAMES
 from gspknn.dem.shear import ShearSettings, shear_campaign
 from gspknn.dem.solver import DemError
 
-_STREAM_DESIGN, _STREAM_SHEAR, _STREAM_ROUNDTRIP = 31, 32, 33
+_STREAM_DESIGN, _STREAM_SHEAR, _STREAM_ROUNDTRIP, _STREAM_REFINE = 31, 32, 33, 34
+#: the round trip's goal (issue 3): |dc| <= 1 kPa and |dphi| <= 1.5 degrees
+ROUNDTRIP_DC_KPA, ROUNDTRIP_DPHI_DEG = 1.0, 1.5
 #: stiffness-like parameters sampled over a wide range: log10 before normalising for the SVM
 LOG_COLUMNS = ("kn", "ks")
 
@@ -81,20 +89,24 @@ def shear_record(
     return record, curves
 
 
-def fit_svm(
-    table: pd.DataFrame, n_train: int, svm: dict[str, Any], seed: int
-) -> tuple[Any, dict[str, Any]]:
-    """Fit the (c, phi) -> micro SVM on the first ``n_train`` usable sets, test on the rest.
-
-    Returns the calibration and its metrics: the normalised MAE (all parameters scaled to
-    [0, 1] by the training sets, the paper's 0.013) on the train and test sets.
-    """
+def split_sets(table: pd.DataFrame, n_train: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The usable sets in set order: the first ``n_train`` train the SVM, the rest test it."""
     ok = table[table["status"] == "ok"].sort_values("set")
     if len(ok) < n_train + 1:
         raise ValueError(
             f"calibration: {len(ok)} usable shear sets, need more than n_train = {n_train}"
         )
-    train, test = ok.iloc[:n_train], ok.iloc[n_train:]
+    return ok.iloc[:n_train], ok.iloc[n_train:]
+
+
+def fit_on(
+    train: pd.DataFrame, test: pd.DataFrame, svm: dict[str, Any], seed: int
+) -> tuple[Any, dict[str, Any]]:
+    """Fit the (c, phi) -> micro SVM on ``train`` and measure it on ``train`` and ``test``.
+
+    The metrics hold the normalised MAE (all parameters scaled to [0, 1] by the training
+    sets, the paper's 0.013) on both.
+    """
     names = list(MICRO_NAMES)
     log_cols = tuple(names.index(k) for k in LOG_COLUMNS)
     cal = fit_calibration(
@@ -108,7 +120,6 @@ def fit_svm(
     metrics = {
         "n_train": len(train),
         "n_test": len(test),
-        "n_failed": int((table["status"] != "ok").sum()),
         "nmae_train": normalised_mae(cal, train[["c_kpa", "phi_deg"]], train[names]),
         "nmae_test": normalised_mae(cal, test[["c_kpa", "phi_deg"]], test[names]),
         "best_params": cal.best_params,
@@ -116,29 +127,28 @@ def fit_svm(
     return cal, metrics
 
 
-def roundtrip(
+def fit_svm(
+    table: pd.DataFrame, n_train: int, svm: dict[str, Any], seed: int
+) -> tuple[Any, dict[str, Any]]:
+    """Fit the (c, phi) -> micro SVM on the first ``n_train`` usable sets, test on the rest."""
+    train, test = split_sets(table, n_train)
+    cal, metrics = fit_on(train, test, svm, seed)
+    return cal, {**metrics, "n_failed": int((table["status"] != "ok").sum())}
+
+
+def _shear_soils(
     cal: Any,
     soils: pd.DataFrame,
     params: dict[str, Any],
-    seed: int,
+    seeds: list[int],
     device: str,
-    n_jobs: int = 1,
+    n_jobs: int,
+    shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]],
 ) -> pd.DataFrame:
-    """For each soil's mean (c, phi): predict micro-parameters, shear them, compare.
-
-    The soils are independent shear campaigns, each with its own seed stream, so ``n_jobs``
-    worker processes (joblib) give the same table as one.
-    """
-    micros = [
-        predict_micro(cal, soil.c_mean_kpa, soil.phi_mean_deg)[0]
-        for soil in soils.itertuples(index=False)
-    ]
-    seeds = [
-        int(np.random.default_rng([seed, _STREAM_ROUNDTRIP, i]).integers(2**31))
-        for i in range(len(soils))
-    ]
+    """Predict each soil's micro-parameters, shear them, and tabulate target against result."""
+    micros = predict_micro(cal, soils["c_mean_kpa"].to_numpy(), soils["phi_mean_deg"].to_numpy())
     jobs = [
-        delayed(shear_record)(
+        delayed(shear)(
             dict(zip(MICRO_NAMES, m.tolist(), strict=True)), params, seed=sd, device=device
         )
         for m, sd in zip(micros, seeds, strict=True)
@@ -161,8 +171,85 @@ def roundtrip(
             }
         )
     out = pd.DataFrame(rows)
-    out["within_goal"] = (out["dc_kpa"].abs() <= 1.0) & (out["dphi_deg"].abs() <= 1.5)
+    out["within_goal"] = (out["dc_kpa"].abs() <= ROUNDTRIP_DC_KPA) & (
+        out["dphi_deg"].abs() <= ROUNDTRIP_DPHI_DEG
+    )
     return out
+
+
+def refine_calibration(
+    table: pd.DataFrame,
+    soils: pd.DataFrame,
+    params: dict[str, Any],
+    seed: int,
+    device: str,
+    n_jobs: int = 1,
+    shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]] = shear_record,
+) -> tuple[Any, pd.DataFrame, dict[str, Any]]:
+    """Fit the SVM on the Latin-hypercube sets, then refine it at the soils' means.
+
+    The inverse (c, phi) -> seven micro-parameters is far from unique and the SVM returns a
+    typical set (E[micro | macro]), which need not shear to the (c, phi) it was asked for.
+    Each of ``refine_rounds`` rounds shears the calibration's pick for every soil and moves
+    that soil's query by what the shear missed (a fixed-point iteration on the query,
+    q <- q + (target - obtained)); a soil whose shear fails keeps its query. The final
+    calibration carries the queries as a correction (:func:`with_query_correction`), so
+    terrains drawn around a soil get its correction and distant ones none. The SVRs are not
+    refitted: the test sets' error is the Latin-hypercube fit's.
+
+    Returns the calibration, every round's rows (the round-trip columns plus ``round`` and
+    the query used) and the metrics per round.
+    """
+    train, test = split_sets(table, params["n_train"])
+    cal0, metrics = fit_on(train, test, params["svm"], seed)
+    targets = soils[["c_mean_kpa", "phi_mean_deg"]].to_numpy(dtype=float)
+    offsets = np.zeros_like(targets)
+    history = [{"round": 0, **metrics}]
+    rounds = []
+    cal = cal0
+    for k in range(1, params["refine_rounds"] + 1):
+        seeds = [
+            int(np.random.default_rng([seed, _STREAM_REFINE, k, i]).integers(2**31))
+            for i in range(len(soils))
+        ]
+        rows = _shear_soils(cal, soils, params, seeds, device, n_jobs, shear)
+        rows = rows.assign(round=k, c_query_kpa=targets[:, 0] + offsets[:, 0])
+        rows = rows.assign(phi_query_deg=targets[:, 1] + offsets[:, 1])
+        rounds.append(rows)
+        ok = (rows["status"] == "ok").to_numpy()
+        offsets[ok] -= rows.loc[ok, ["dc_kpa", "dphi_deg"]].to_numpy()
+        cal = with_query_correction(cal0, targets, offsets)
+        history.append(
+            {
+                "round": k,
+                "max_abs_dc_kpa": float(rows["dc_kpa"].abs().max()),
+                "max_abs_dphi_deg": float(rows["dphi_deg"].abs().max()),
+                "n_within_goal": int(rows["within_goal"].sum()),
+                "n_failed": int((~ok).sum()),
+            }
+        )
+    refined = pd.concat(rounds, ignore_index=True) if rounds else pd.DataFrame()
+    return cal, refined, {**metrics, "rounds": history}
+
+
+def roundtrip(
+    cal: Any,
+    soils: pd.DataFrame,
+    params: dict[str, Any],
+    seed: int,
+    device: str,
+    n_jobs: int = 1,
+) -> pd.DataFrame:
+    """For each soil's mean (c, phi): predict micro-parameters, shear them, compare.
+
+    The soils are independent shear campaigns, each with its own seed stream (not the
+    refinement's), so ``n_jobs`` worker processes (joblib) give the same table as one.
+    """
+    seeds = [
+        int(np.random.default_rng([seed, _STREAM_ROUNDTRIP, i]).integers(2**31))
+        for i in range(len(soils))
+    ]
+    return _shear_soils(cal, soils, params, seeds, device, n_jobs, shear_record)
 
 
 def fig3(table: pd.DataFrame, highlight: int | None = None) -> Any:

@@ -18,12 +18,14 @@ the paper does not say. A non-integer degree does not give a positive semi-defin
 general, so the default search draws integer degrees; a real ``degree`` is accepted.
 
 The map is a regression E[micro | macro]: five micro-parameters map to two macro-parameters,
-so many micro-parameter sets share one (c, phi), and the SVM returns a typical one.
+so many micro-parameter sets share one (c, phi), and the SVM returns a typical one. A typical
+set need not shear to the (c, phi) it was asked for; :func:`with_query_correction` adds the
+remedy that the refinement rounds measure (gspknn.calibration.campaign.refine_calibration).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from numbers import Integral, Real
 from pathlib import Path
 
@@ -31,6 +33,8 @@ import joblib
 import numpy as np
 from scipy.stats import loguniform, uniform
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF
 from sklearn.model_selection import KFold, RandomizedSearchCV
 from sklearn.multioutput import MultiOutputRegressor
 from sklearn.preprocessing import MinMaxScaler
@@ -49,7 +53,12 @@ __all__ = [
     "normalised_mae",
     "predict_micro",
     "save_calibration",
+    "with_query_correction",
 ]
+
+#: reach of a query correction in normalised (c, phi) units: about the spread of one soil's
+#: Gaussian samples (a Table I standard deviation is 0.05-0.1 of the calibrated range)
+CORRECTION_LENGTH = 0.15
 
 
 def hybrid_kernel(
@@ -176,7 +185,9 @@ class SVMCalibration:
     """A fitted calibration map: scalers, one tuned SVR per micro-parameter, CV summary.
 
     ``log_columns`` lists the micro-parameter columns that were log10-transformed before
-    normalisation (for stiffness-like parameters sampled over decades).
+    normalisation (for stiffness-like parameters sampled over decades). ``query_correction``,
+    when set, shifts each normalised query (c, phi) before the SVRs see it
+    (:func:`with_query_correction`).
     """
 
     x_scaler: MinMaxScaler
@@ -185,6 +196,7 @@ class SVMCalibration:
     log_columns: tuple[int, ...] = ()
     best_params: list[dict] = field(default_factory=list)
     cv_nmae: list[float] = field(default_factory=list)
+    query_correction: GaussianProcessRegressor | None = None
 
     @property
     def n_outputs(self) -> int:
@@ -274,9 +286,30 @@ def fit_calibration(
     )
 
 
+def with_query_correction(cal: SVMCalibration, targets, offsets) -> SVMCalibration:
+    """The calibration with a query correction: asked for ``targets`` (m, 2) in (kPa, deg),
+    its SVRs are queried at ``targets + offsets`` (the same units) instead.
+
+    Between and around the targets the offset is the zero-mean Gaussian-process interpolant
+    (scikit-learn, RBF kernel of length :data:`CORRECTION_LENGTH` in normalised units, not
+    optimised), so it equals each measured offset at its target and fades to no correction
+    away from all of them. Replaces any correction ``cal`` had.
+    """
+    t = _as_macro(targets)
+    o = np.asarray(offsets, dtype=np.float64)
+    if o.shape != t.shape or not np.all(np.isfinite(o)):
+        raise ValueError(f"offsets must be finite with the targets' shape {t.shape}, got {o.shape}")
+    gp = GaussianProcessRegressor(RBF(CORRECTION_LENGTH), alpha=1e-8, optimizer=None)
+    gp.fit(cal.x_scaler.transform(t), o * cal.x_scaler.scale_)
+    return replace(cal, query_correction=gp)
+
+
 def _predict_normalised(cal: SVMCalibration, macro: np.ndarray, clip: bool) -> np.ndarray:
     check_is_fitted(cal.model)
-    yn = cal.model.predict(cal.x_scaler.transform(macro))
+    xn = cal.x_scaler.transform(macro)
+    if cal.query_correction is not None:
+        xn = xn + cal.query_correction.predict(xn).reshape(xn.shape)
+    yn = cal.model.predict(xn)
     return np.clip(yn, 0.0, 1.0) if clip else yn
 
 

@@ -278,6 +278,13 @@ properties:
             type: object
             default: {}
             description: ShearSettings fields to change; unknown fields are an error.
+      refine_rounds:
+        type: integer
+        minimum: 0
+        default: 2
+        description: >-
+          Rounds that shear the SVM's prediction for every Table I soil and refit it with
+          those sets added to the training sets (0: the Latin-hypercube fit alone).
       svm:
         type: object
         additionalProperties: false

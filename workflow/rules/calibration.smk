@@ -1,6 +1,8 @@
 # DEM micro-parameter calibration (paper section III-B): Latin-hypercube sets of the contact
 # parameters, one direct-shear job per set (its three pressures inside), the SVM that maps
-# (c, phi) back to the micro-parameters, and the round trip on the Table I soils.
+# (c, phi) back to the micro-parameters, its refinement near the Table I soils, and the round
+# trip on them. Each rule gets only the calibration keys it reads, so that a change to the
+# SVM or the refinement does not rerun the 80 shear jobs.
 
 
 rule calibration_design:
@@ -11,7 +13,7 @@ rule calibration_design:
     conda:
         "../../envs/gspknn.yaml"
     params:
-        calibration=cfg_json("calibration"),
+        calibration=cfg_json_keys("calibration", "n_sets", "ranges"),
         seed=config["seed"],
     shell:
         "gspknn calibration-design --params {params.calibration:q} --seed {params.seed}"
@@ -37,7 +39,7 @@ rule shear_test:
         mem_mb=2000,
         runtime=30,
     params:
-        calibration=cfg_json("calibration"),
+        calibration=cfg_json_keys("calibration", "pressures_kpa", "shear", "device"),
         seed=config["seed"],
     shell:
         "gspknn shear --design {input.design} --set {wildcards.i}"
@@ -53,7 +55,7 @@ rule calibrate_svm:
         ),
     output:
         table="results/calibration/table.parquet",
-        model="results/calibration/svm.joblib",
+        model="results/calibration/svm_lhs.joblib",
         metrics="results/calibration/metrics.json",
         figure=report("results/calibration/fig3.png", category="Calibration"),
     log:
@@ -61,7 +63,7 @@ rule calibrate_svm:
     conda:
         "../../envs/gspknn.yaml"
     params:
-        calibration=cfg_json("calibration"),
+        calibration=cfg_json_keys("calibration", "n_sets", "n_train", "svm"),
         seed=config["seed"],
     shell:
         "gspknn calibrate --records {input.records} --params {params.calibration:q}"
@@ -69,9 +71,41 @@ rule calibrate_svm:
         " --out-metrics {output.metrics} --out-figure {output.figure} > {log} 2>&1"
 
 
+rule refine_svm:
+    input:
+        table=rules.calibrate_svm.output.table,
+        soil_table=config["terrain"]["soil_table"],
+    output:
+        model="results/calibration/svm.joblib",
+        sets="results/calibration/refine_sets.parquet",
+        metrics="results/calibration/refine_metrics.json",
+    log:
+        "logs/refine_svm.log",
+    conda:
+        "../../envs/gspknn.yaml"
+    threads: 5  # one process per Table I soil, capped by --cores
+    params:
+        calibration=cfg_json_keys(
+            "calibration",
+            "n_sets",
+            "n_train",
+            "svm",
+            "refine_rounds",
+            "pressures_kpa",
+            "shear",
+            "device",
+        ),
+        seed=config["seed"],
+    shell:
+        "gspknn refine-calibration --table {input.table} --soil-table {input.soil_table}"
+        " --params {params.calibration:q} --seed {params.seed} --jobs {threads}"
+        " --out-model {output.model} --out-sets {output.sets}"
+        " --out-metrics {output.metrics} > {log} 2>&1"
+
+
 rule roundtrip:
     input:
-        model=rules.calibrate_svm.output.model,
+        model=rules.refine_svm.output.model,
         soil_table=config["terrain"]["soil_table"],
     output:
         csv=report("results/calibration/roundtrip.csv", category="Calibration"),
@@ -81,7 +115,7 @@ rule roundtrip:
         "../../envs/gspknn.yaml"
     threads: 5  # one process per Table I soil, capped by --cores
     params:
-        calibration=cfg_json("calibration"),
+        calibration=cfg_json_keys("calibration", "pressures_kpa", "shear", "device"),
         seed=config["seed"],
     shell:
         "gspknn roundtrip --model {input.model} --soil-table {input.soil_table}"
@@ -93,4 +127,5 @@ rule calibration:
     """Target: the calibration alone (`snakemake -j2 calibration`)."""
     input:
         rules.calibrate_svm.output.metrics,
+        rules.refine_svm.output.metrics,
         rules.roundtrip.output.csv,

@@ -42,6 +42,12 @@ def cfg_json(*keys):
     return canonical_json(node)
 
 
+def cfg_json_keys(section, *keys):
+    """Some keys of one config section as canonical JSON: a rule that reads only these is
+    not rerun by the params trigger when the section's other keys change."""
+    return canonical_json({key: config[section][key] for key in keys})
+
+
 def cfg_json_many(*sections):
     """Several top-level config sections as one canonical JSON object."""
     return canonical_json({key: config[key] for key in sections})
