@@ -134,6 +134,19 @@ def test_config_checks_and_missing_model(tmp_path, capsys) -> None:
     assert main(args) == EXIT_BAD_INPUT
     assert "calibration model" in capsys.readouterr().err
     assert not (tmp_path / "roundtrip.csv").exists()
+    # the refinement: a campaign table that is not there, and a job count below one
+    out = [f"--out-{k}" for k in ("model", "sets", "metrics")]
+    out = [a for k in out for a in (k, str(tmp_path / k))]
+    common = ["--soil-table", str(REPO / "config" / "soils_table1.csv")]
+    common += ["--params", json.dumps(cfg), "--seed", "1", *out]
+    missing = str(tmp_path / "table.parquet")
+    assert main(["refine-calibration", "--table", missing, *common]) == EXIT_BAD_INPUT
+    assert "table.parquet" in capsys.readouterr().err
+    assert (
+        main(["refine-calibration", "--table", missing, "--jobs", "0", *common]) == EXIT_BAD_INPUT
+    )
+    assert "--jobs must be at least 1" in capsys.readouterr().err
+    assert not any(tmp_path.glob("--out-*"))
 
 
 def test_shear_record_units_match_its_own_peaks() -> None:

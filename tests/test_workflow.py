@@ -130,6 +130,9 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     assert rt["soil_id"].tolist() == [1, 2, 3, 4, 5] and rt["status"].eq("ok").all()
     assert (results / "calibration" / "fig3.png").is_file()
     assert len(list((results / "calibration" / "shear").glob("set_*.parquet"))) == 6
+    refined = pd.read_parquet(results / "calibration" / "refine_sets.parquet")
+    assert refined["round"].tolist() == [1] * 5  # quick: one round over the five soils
+    assert refined["soil_id"].tolist() == [1, 2, 3, 4, 5]
     t5 = pd.read_csv(results / "tables" / "table5.csv")
     assert set(t5["test_design"]) == {"val_2", "val_4"}
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml")
@@ -142,7 +145,14 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/pso.yaml")
     jobs = _job_counts(res.stdout + res.stderr)
     assert not {"run_cosim", "sample", "terrain", "shear_test", "calibrate_svm"} & set(jobs)
+    assert not {"refine_svm", "roundtrip"} & set(jobs)
     assert {"fig6_experiment", "table_experiment", "mobility_map", "write_report"} <= set(jobs)
+    # an SVM setting refits the SVM and refines it again, without a single new shear job
+    (wd / "config" / "svm.yaml").write_text("calibration:\n  svm: {n_iter: 5}\n")
+    res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/svm.yaml")
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert {"calibrate_svm", "refine_svm", "roundtrip"} <= set(jobs)
+    assert not {"shear_test", "calibration_design", "run_cosim"} & set(jobs)
     # a plotting setting redraws the figures only
     (wd / "config" / "dpi.yaml").write_text("figures:\n  dpi: 90\n")
     res = run_snakemake(wd, "-n", "-j2", "--configfile", "config/quick.yaml", "config/dpi.yaml")
