@@ -1,10 +1,11 @@
 """Single-wheel test on the DEM terrain against the Wong-Reece model of the same (c, phi): the
 HMMWV wheel under a constant load, towed at a constant speed with a prescribed slip, free to
-sink; prints the sinkage, the drawbar-pull coefficient DP/W and the driving torque over the
-second half of the run, beside Wong-Reece's at the sinkage where it carries the same load, and
-the wall time.
+sink; prints the sinkage, the drawbar-pull coefficient DP/W, the driving torque and its split
+into gross traction T / (R W) and motion resistance T / (R W) - DP/W over the second half of
+the run, beside Wong-Reece's at the sinkage where it carries the same load, and the wall time.
 
     python benchmarks/bench_wheel_dem.py --slips 0 0.2 0.5
+    python benchmarks/bench_wheel_dem.py --slips 0.2 --speed 2 5 10
     python benchmarks/bench_wheel_dem.py --slips 0.2 --dem '{"lugs": 20, "lug_height": 0.03}'
     python benchmarks/bench_wheel_dem.py --device cuda:0 --dem '{"radius": 0.015}'
 
@@ -97,7 +98,7 @@ def run(slip: float, speed: float, load: float, mass: float, distance: float, de
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--slips", type=float, nargs="+", default=[0.0, 0.2, 0.5])
-    p.add_argument("--speed", type=float, default=2.0, help="m/s")
+    p.add_argument("--speed", type=float, nargs="+", default=[2.0], help="m/s, one run each")
     p.add_argument("--load", type=float, default=6000.0, help="N on the wheel")
     p.add_argument("--mass", type=float, default=80.0, help="kg, the wheel's vertical inertia")
     p.add_argument("--distance", type=float, default=1.2, help="m towed")
@@ -106,17 +107,25 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     dem = {**args.dem, "device": args.device}
     print(f"soil c = {C_KPA} kPa, phi = {PHI_DEG} deg; load {args.load:.0f} N; dem {dem}")
-    print("slip  sinkage_mm  DP/W    torque_Nm | WR: sinkage_mm  DP/W    torque_Nm |", end="")
-    print(" grains  wall_s")
-    for slip in args.slips:
-        r = run(slip, args.speed, args.load, args.mass, args.distance, dem)
-        print(
-            f"{slip:4.2f}  {r['sinkage_mm']:10.1f}  {r['dp_w']:+.3f}  {r['torque']:9.0f} |"
-            f"     {r['wr_sinkage_mm']:10.1f}  {r['wr_dp_w']:+.3f}  {r['wr_torque']:9.0f} |"
-            f" {r['grains']:6d}  {r['wall_s']:6.1f}  ({r['psteps']:.2e} particle-steps/s,"
-            f" {r['device']})",
-            flush=True,
-        )
+    print("speed slip  sinkage_mm  DP/W    torque_Nm  T/RW   MR/W | WR: sinkage_mm  DP/W", end="")
+    print("    torque_Nm  T/RW   MR/W | grains  wall_s")
+    radius = HMMWVParams().tire_radius
+    for speed in args.speed:
+        for slip in args.slips:
+            r = run(slip, speed, args.load, args.mass, args.distance, dem)
+            gross, gross_wr = (
+                r["torque"] / (radius * args.load),
+                r["wr_torque"] / (radius * args.load),
+            )
+            print(
+                f"{speed:5.1f} {slip:4.2f}  {r['sinkage_mm']:10.1f}  {r['dp_w']:+.3f}"
+                f"  {r['torque']:9.0f}  {gross:+.2f}  {gross - r['dp_w']:+.2f} |"
+                f"     {r['wr_sinkage_mm']:10.1f}  {r['wr_dp_w']:+.3f}  {r['wr_torque']:9.0f}"
+                f"  {gross_wr:+.2f}  {gross_wr - r['wr_dp_w']:+.2f} |"
+                f" {r['grains']:6d}  {r['wall_s']:6.1f}  ({r['psteps']:.2e} particle-steps/s,"
+                f" {r['device']})",
+                flush=True,
+            )
     return 0
 
 
