@@ -291,15 +291,14 @@ def run_refine_calibration(args: argparse.Namespace) -> None:
     write_json(metrics, args.out_metrics)
     with atomic_path(args.out_model) as tmp:
         save_calibration(cal, tmp)
+    log.info("SVM test normalised MAE %.4f (the Latin-hypercube fit's)", metrics["nmae_test"])
     for r in metrics["rounds"][1:]:
         log.info(
-            "round %d: max |dc| %.2f kPa, max |dphi| %.2f deg, %d soils within the goal;"
-            " test normalised MAE %.4f",
+            "round %d: max |dc| %.2f kPa, max |dphi| %.2f deg, %d soils within the goal",
             r["round"],
             r["max_abs_dc_kpa"],
             r["max_abs_dphi_deg"],
             r["n_within_goal"],
-            r["nmae_test"],
         )
 
 

@@ -112,6 +112,34 @@ def test_refinement_mends_the_fit_near_the_soils() -> None:
     assert np.abs(offsets).max() > 0
 
 
+def test_refine_calibration_cli_writes_its_three_outputs(tmp_path, monkeypatch) -> None:
+    import gspknn.calibration.campaign as campaign
+
+    rng = np.random.default_rng(5)
+    table = micro_design(load_config()["calibration"]["ranges"], 30, seed=2)
+    table[["c_kpa", "phi_deg"]] = [
+        _saturating_macro(r, int(rng.integers(2**31))) for r in table.to_dict("records")
+    ]
+    table["status"] = "ok"
+    table.to_parquet(tmp_path / "table.parquet")
+    _fake_shear.calls = -100  # no failure
+    monkeypatch.setattr(campaign, "shear_record", _fake_shear)
+    cfg = {"n_sets": 30, "n_train": 24, "svm": {"n_iter": 3, "cv": 2}, "refine_rounds": 1}
+    args = ["refine-calibration", "--table", str(tmp_path / "table.parquet")]
+    args += ["--soil-table", str(REPO / "config" / "soils_table1.csv")]
+    args += ["--params", json.dumps(cfg), "--seed", "3"]
+    for k, name in (("model", "svm.joblib"), ("sets", "sets.parquet"), ("metrics", "m.json")):
+        args += [f"--out-{k}", str(tmp_path / name)]
+    assert main(args) == 0
+    sets = pd.read_parquet(tmp_path / "sets.parquet")
+    assert sets["soil_id"].tolist() == [1, 2, 3, 4, 5] and sets["round"].eq(1).all()
+    metrics = json.loads((tmp_path / "m.json").read_text())
+    assert metrics["n_test"] == 6 and len(metrics["rounds"]) == 2
+    from gspknn.calibration import load_calibration
+
+    assert load_calibration(tmp_path / "svm.joblib").query_correction is not None
+
+
 def test_config_checks_and_missing_model(tmp_path, capsys) -> None:
     cfg = load_config()["calibration"]
     with pytest.raises(ConfigError, match="calibration.n_train"):

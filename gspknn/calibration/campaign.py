@@ -184,7 +184,7 @@ def refine_calibration(
     seed: int,
     device: str,
     n_jobs: int = 1,
-    shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]] = shear_record,
+    shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]] | None = None,
 ) -> tuple[Any, pd.DataFrame, dict[str, Any]]:
     """Fit the SVM on the Latin-hypercube sets, then refine it at the soils' means.
 
@@ -197,9 +197,11 @@ def refine_calibration(
     terrains drawn around a soil get its correction and distant ones none. The SVRs are not
     refitted: the test sets' error is the Latin-hypercube fit's.
 
-    Returns the calibration, every round's rows (the round-trip columns plus ``round`` and
-    the query used) and the metrics per round.
+    ``shear`` stands in for :func:`shear_record` (same signature and record). Returns the
+    calibration, every round's rows (the round-trip columns plus ``round`` and the query used)
+    and the metrics per round.
     """
+    shear = shear or shear_record
     train, test = split_sets(table, params["n_train"])
     cal0, metrics = fit_on(train, test, params["svm"], seed)
     targets = soils[["c_mean_kpa", "phi_mean_deg"]].to_numpy(dtype=float)
