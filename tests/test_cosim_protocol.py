@@ -135,3 +135,17 @@ def test_warm_start_rejects_a_bad_state():
         simulate_vmax(0.0, 0.0, 0.0, "rigid", {"initial_speed": -1.0})
     with pytest.raises(ValueError, match="gear"):
         simulate_vmax(0.0, 0.0, 0.0, "rigid", {"initial_speed": 5.0, "initial_gear": 7})
+
+
+def test_traction_control_keeps_the_steady_state_and_caps_spin():
+    # uphill at 15 deg on Bekker-Wong soil the steady slip is about 6 %: a 15 % limit shapes
+    # only the launch, while a limit below the steady slip costs speed, the more the lower
+    free = simulate_vmax(7.6, 32.8, 15.0, "bekker")
+    loose = simulate_vmax(7.6, 32.8, 15.0, "bekker", {"slip_limit": 0.15})
+    tight = simulate_vmax(7.6, 32.8, 15.0, "bekker", {"slip_limit": 0.05})
+    tighter = simulate_vmax(7.6, 32.8, 15.0, "bekker", {"slip_limit": 0.03})
+    assert {r.status for r in (free, loose, tight, tighter)} == {"ok"}
+    assert loose.v_max == pytest.approx(free.v_max, rel=5e-3)
+    assert tighter.v_max < tight.v_max < free.v_max
+    with pytest.raises(ValueError, match="slip_limit"):
+        simulate_vmax(7.6, 32.8, 15.0, "bekker", {"slip_limit": 1.5})

@@ -253,3 +253,27 @@ def test_warm_start_state_follows_the_shift_logic():
     pt.warm_start(10.0, gear=2, locked=False, engine_rpm=1500.0)
     assert (pt.gear, pt.locked) == (2, False)
     assert pt.engine_rpm == pytest.approx(1500.0)
+
+
+def test_traction_control_eases_off_above_the_slip_limit():
+    from gspknn.vehicle.powertrain import TractionControl
+
+    tc = TractionControl(0.2, band=0.1, tau=0.1)
+    assert tc.slip(10.0, 9.0) == pytest.approx(0.1)
+    # from rest the floor (2 m/s) keeps a slowly turning wheel from counting as slip 1
+    assert tc.slip(0.5, 0.0) == pytest.approx(0.25)
+    assert tc(10.0, 9.0, 1e-3) == 1.0  # below the limit: no cap
+    # a spinning wheel (slip 0.5, past limit + band): the cap decays as exp(-t / tau)
+    caps = [tc(10.0, 5.0, 1e-3) for _ in range(100)]
+    assert caps[-1] == pytest.approx((1 - 1e-3 / 0.1) ** 100, rel=1e-9)
+    assert np.all(np.diff(caps) < 0)
+    # halfway into the band the cap settles at one half, and recovers once the slip is gone
+    for _ in range(2000):
+        cap = tc(10.0, 7.5, 1e-3)
+    assert cap == pytest.approx(0.5, abs=1e-6)
+    for _ in range(2000):
+        cap = tc(10.0, 10.0, 1e-3)
+    assert cap == pytest.approx(1.0, abs=1e-6)
+    for bad in (0.0, 1.0, -0.1):
+        with pytest.raises(ValueError, match="slip_limit"):
+            TractionControl(bad)

@@ -62,6 +62,7 @@ from gspknn.vehicle.powertrain import (
     RPM,
     Powertrain,
     ThrottleController,
+    TractionControl,
     _interp,
     aero_drag,
     engine_torque,
@@ -85,6 +86,10 @@ class CosimSettings:
     immobile_speed: float = 0.1  # m/s, mean speed below which the vehicle is immobilised
     immobile_slip: float = 0.95  # mean slip above which the vehicle is immobilised
     throttle_ramp: float = 0.5  # s, throttle 0 -> 1
+    # traction control: above this mean wheel slip the throttle is eased off (None: never;
+    # gspknn.vehicle.powertrain.TractionControl). A wheel that spins in loose grains digs
+    # itself in, which a driver after the highest speed avoids
+    slip_limit: float | None = None
     # warm start (module docstring): initial_speed > 0 m/s starts the vehicle rolling at full
     # throttle in initial_gear (0: the shift logic's), with the lock-up initial_locked (None:
     # where it would hold) and the engine at initial_engine_rpm (0: the turbine speed)
@@ -103,6 +108,8 @@ class CosimSettings:
             )
         if self.initial_gear < 0 or self.initial_engine_rpm < 0.0:
             raise ValueError("initial_gear and initial_engine_rpm must be >= 0 (0: automatic)")
+        if self.slip_limit is not None and not 0.0 < self.slip_limit < 1.0:
+            raise ValueError(f"slip_limit must lie in (0, 1) or be null, got {self.slip_limit}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> CosimSettings:
@@ -195,6 +202,7 @@ def simulate(
     vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain))
     v0 = float(st.initial_speed)  # validated by CosimSettings
     throttle_of = ThrottleController(ramp_time=0.0 if v0 > 0.0 else st.throttle_ramp)
+    traction = None if st.slip_limit is None else TractionControl(st.slip_limit)
     cos_t = math.cos(math.radians(slope_deg))
     heights = np.array([terrain.rest_height(w * cos_t) for w in p.static_wheel_loads()])
     q = initial_configuration(vm, heights)
@@ -240,6 +248,9 @@ def simulate(
                 break
             vx = float(rc[0] @ v[:3])
             throttle = throttle_of(t, vx)
+            if traction is not None:
+                rim = float(np.mean(v[iv_w])) * p.tire_radius
+                throttle = min(throttle, traction(rim, vx, dt))
             t_wheel = pt.step(t, dt, throttle, v[iv_w])
             if pt.state != state_seen:  # a shift or a lock-up change: new driveline inertia
                 vm.set_wheel_armature(reflected_inertia(pt.gear, p.powertrain, pt.locked))

@@ -407,6 +407,41 @@ class ThrottleController:
         return float(np.clip(self.gain * (self.target_speed - v), 0.0, ramp))
 
 
+@dataclass
+class TractionControl:
+    """Wheel-slip limiter: the driver (or a traction-control unit) eases off the throttle when
+    the wheels spin faster than the vehicle moves.
+
+    The controlled slip is s = (w R - v) / max(w R, ``speed_floor``) from the mean rim speed
+    w R of the driven wheels and the vehicle speed v; the floor keeps a launch from rest
+    (where any wheel turn is slip 1 by the kinematic definition) from being cut off. The
+    throttle cap falls linearly from 1 at s = ``slip_limit`` to 0 at ``slip_limit + band`` and
+    follows that target through a first-order lag of time constant ``tau`` (s), so the wheel
+    torque is not chopped from one step to the next."""
+
+    slip_limit: float
+    band: float = 0.1
+    tau: float = 0.1  # s
+    speed_floor: float = 2.0  # m/s
+    cap: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.slip_limit < 1.0:
+            raise ValueError(f"slip_limit must lie in (0, 1), got {self.slip_limit}")
+        if not (self.band > 0.0 and self.tau > 0.0 and self.speed_floor > 0.0):
+            raise ValueError("band, tau and speed_floor must be positive")
+
+    def slip(self, rim_speed: float, v: float) -> float:
+        """The controlled slip of a mean rim speed ``rim_speed`` at vehicle speed ``v``."""
+        return (rim_speed - v) / max(rim_speed, self.speed_floor)
+
+    def __call__(self, rim_speed: float, v: float, dt: float) -> float:
+        """Advance the cap by ``dt`` seconds; returns the new cap."""
+        target = 1.0 - (self.slip(rim_speed, v) - self.slip_limit) / self.band
+        self.cap += min(1.0, dt / self.tau) * (min(1.0, max(0.0, target)) - self.cap)
+        return self.cap
+
+
 def stall_engine_speed(p: PowertrainParams, throttle: float = 1.0) -> float:
     """Engine speed at converter stall (turbine at rest): T_e(w) = (w/K(0))^2, rad/s."""
     return brentq(
