@@ -59,7 +59,8 @@ calibration:
   shear:
     preset: default              # 2500 grains in a 0.6 m box; `quick`: 500 grains, trends only
   svm: {n_iter: 40, cv: 5}
-  refine_rounds: 2               # shear the SVM's picks for the Table I soils, refit with them
+  refine_rounds: 1               # shear the SVM's picks for the Table I soils, correct them
+  replicates: 3                  # shear campaigns per soil there and in the round trip (mean)
   device: auto                   # Warp device: auto picks CUDA where present
 
 # Simulator settings that affect a co-simulation's result; they enter every terrain id.

@@ -26,5 +26,6 @@ calibration:
   shear: {preset: quick, overrides: {radius: 0.04, length: 0.6, width: 0.6}}
   svm: {n_iter: 4, cv: 2}
   refine_rounds: 1
+  replicates: 1
 cosim:
   dem: {radius: 0.04, depth: 0.32}

@@ -89,7 +89,7 @@ def test_refinement_mends_the_fit_near_the_soils() -> None:
             "phi_mean_deg": [33.9, 31.0, 26.0, 38.0],
         }
     )
-    params = {"n_train": 30, "svm": {"n_iter": 8, "cv": 3}, "refine_rounds": 3}
+    params = {"n_train": 30, "svm": {"n_iter": 8, "cv": 3}, "refine_rounds": 3, "replicates": 1}
     _fake_shear.calls = 0
     cal, sets, metrics = refine_calibration(table, soils, params, 0, "cpu", shear=_fake_shear)
     assert _fake_shear.calls == 12 and sets["round"].tolist() == [1] * 4 + [2] * 4 + [3] * 4
@@ -110,6 +110,12 @@ def test_refinement_mends_the_fit_near_the_soils() -> None:
     np.testing.assert_allclose(predict_micro(cal, *far), predict_micro(plain, *far), rtol=1e-6)
     assert not np.allclose(predict_micro(cal, 9.0, 26.0), predict_micro(plain, 9.0, 26.0))
     assert np.abs(offsets).max() > 0
+    # replicates: each soil sheared twice per round, its (c, phi) their mean and spread
+    _fake_shear.calls = -100
+    two = {**params, "refine_rounds": 1, "replicates": 2}
+    _, sets2, _ = refine_calibration(table, soils, two, 0, "cpu", shear=_fake_shear)
+    assert _fake_shear.calls == -100 + 8 and sets2["n_replicates"].eq(2).all()
+    assert sets2["phi_sd_deg"].between(0.0, 1.0).all() and sets2["c_sd_kpa"].gt(0).all()
 
 
 def test_refine_calibration_cli_writes_its_three_outputs(tmp_path, monkeypatch) -> None:
@@ -125,6 +131,7 @@ def test_refine_calibration_cli_writes_its_three_outputs(tmp_path, monkeypatch) 
     _fake_shear.calls = -100  # no failure
     monkeypatch.setattr(campaign, "shear_record", _fake_shear)
     cfg = {"n_sets": 30, "n_train": 24, "svm": {"n_iter": 3, "cv": 2}, "refine_rounds": 1}
+    cfg["replicates"] = 1
     args = ["refine-calibration", "--table", str(tmp_path / "table.parquet")]
     args += ["--soil-table", str(REPO / "config" / "soils_table1.csv")]
     args += ["--params", json.dumps(cfg), "--seed", "3"]

@@ -140,33 +140,48 @@ def _shear_soils(
     cal: Any,
     soils: pd.DataFrame,
     params: dict[str, Any],
-    seeds: list[int],
+    seeds: list[list[int]],
     device: str,
     n_jobs: int,
     shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]],
 ) -> pd.DataFrame:
-    """Predict each soil's micro-parameters, shear them, and tabulate target against result."""
+    """Predict each soil's micro-parameters, shear them, and tabulate target against result.
+
+    Soil i is sheared once per seed in ``seeds[i]`` (replicate samples, each its own packing),
+    and its (c, phi) is the mean over the replicates that did not fail, with their standard
+    deviation (NaN for one) and count; it fails only if every replicate does.
+    """
     micros = predict_micro(cal, soils["c_mean_kpa"].to_numpy(), soils["phi_mean_deg"].to_numpy())
     jobs = [
         delayed(shear)(
             dict(zip(MICRO_NAMES, m.tolist(), strict=True)), params, seed=sd, device=device
         )
-        for m, sd in zip(micros, seeds, strict=True)
+        for m, soil_seeds in zip(micros, seeds, strict=True)
+        for sd in soil_seeds
     ]
-    records = Parallel(n_jobs=n_jobs)(jobs)
+    records = iter(Parallel(n_jobs=n_jobs)(jobs))
     rows = []
-    for soil, micro, (rec, _) in zip(soils.itertuples(index=False), micros, records, strict=True):
+    for soil, micro, soil_seeds in zip(soils.itertuples(index=False), micros, seeds, strict=True):
+        reps = [next(records)[0] for _ in soil_seeds]
+        ok = [r for r in reps if r["status"] == "ok"]
+        c = np.array([r["c_kpa"] for r in ok])
+        phi = np.array([r["phi_deg"] for r in ok])
+        nan = float("nan")
         rows.append(
             {
                 "soil_id": int(soil.soil_id),
                 "c_target_kpa": float(soil.c_mean_kpa),
                 "phi_target_deg": float(soil.phi_mean_deg),
-                "c_kpa": rec["c_kpa"],
-                "phi_deg": rec["phi_deg"],
-                "dc_kpa": rec["c_kpa"] - soil.c_mean_kpa,
-                "dphi_deg": rec["phi_deg"] - soil.phi_mean_deg,
-                "r2": rec["r2"],
-                "status": rec["status"],
+                "c_kpa": float(c.mean()) if ok else nan,
+                "phi_deg": float(phi.mean()) if ok else nan,
+                "dc_kpa": float(c.mean()) - soil.c_mean_kpa if ok else nan,
+                "dphi_deg": float(phi.mean()) - soil.phi_mean_deg if ok else nan,
+                "c_sd_kpa": float(c.std(ddof=1)) if len(ok) > 1 else nan,
+                "phi_sd_deg": float(phi.std(ddof=1)) if len(ok) > 1 else nan,
+                "n_replicates": len(ok),
+                "r2": min((r["r2"] for r in ok), default=nan),
+                "status": "ok" if ok else "failed",
+                "reason": "; ".join(r.get("reason", "") for r in reps if r["status"] != "ok"),
                 **{k: float(v) for k, v in zip(MICRO_NAMES, micro, strict=True)},
             }
         )
@@ -175,6 +190,17 @@ def _shear_soils(
         out["dphi_deg"].abs() <= ROUNDTRIP_DPHI_DEG
     )
     return out
+
+
+def _replicate_seeds(seed: int, stream: int, n_soils: int, replicates: int, *key: int) -> list:
+    """Seeds of each soil's replicate shear campaigns, one independent stream per soil."""
+    return [
+        [
+            int(np.random.default_rng([seed, stream, *key, i, k]).integers(2**31))
+            for k in range(replicates)
+        ]
+        for i in range(n_soils)
+    ]
 
 
 def refine_calibration(
@@ -190,9 +216,10 @@ def refine_calibration(
 
     The inverse (c, phi) -> seven micro-parameters is far from unique and the SVM returns a
     typical set (E[micro | macro]), which need not shear to the (c, phi) it was asked for.
-    Each of ``refine_rounds`` rounds shears the calibration's pick for every soil and moves
-    that soil's query by what the shear missed (a fixed-point iteration on the query,
-    q <- q + (target - obtained)); a soil whose shear fails keeps its query. The final
+    Each of ``refine_rounds`` rounds shears the calibration's pick for every soil
+    (``replicates`` samples, their mean) and moves that soil's query by what the shear
+    missed (a fixed-point iteration on the query, q <- q + (target - obtained)); a soil whose
+    shears all fail keeps its query. The final
     calibration carries the queries as a correction (:func:`with_query_correction`), so
     terrains drawn around a soil get its correction and distant ones none. The SVRs are not
     refitted: the test sets' error is the Latin-hypercube fit's.
@@ -210,10 +237,7 @@ def refine_calibration(
     rounds = []
     cal = cal0
     for k in range(1, params["refine_rounds"] + 1):
-        seeds = [
-            int(np.random.default_rng([seed, _STREAM_REFINE, k, i]).integers(2**31))
-            for i in range(len(soils))
-        ]
+        seeds = _replicate_seeds(seed, _STREAM_REFINE, len(soils), params["replicates"], k)
         rows = _shear_soils(cal, soils, params, seeds, device, n_jobs, shear)
         rows = rows.assign(round=k, c_query_kpa=targets[:, 0] + offsets[:, 0])
         rows = rows.assign(phi_query_deg=targets[:, 1] + offsets[:, 1])
@@ -244,13 +268,11 @@ def roundtrip(
 ) -> pd.DataFrame:
     """For each soil's mean (c, phi): predict micro-parameters, shear them, compare.
 
-    The soils are independent shear campaigns, each with its own seed stream (not the
+    Each soil is sheared ``replicates`` times (mean and standard deviation reported). The soils
+    and replicates are independent shear campaigns, each with its own seed stream (not the
     refinement's), so ``n_jobs`` worker processes (joblib) give the same table as one.
     """
-    seeds = [
-        int(np.random.default_rng([seed, _STREAM_ROUNDTRIP, i]).integers(2**31))
-        for i in range(len(soils))
-    ]
+    seeds = _replicate_seeds(seed, _STREAM_ROUNDTRIP, len(soils), params["replicates"])
     return _shear_soils(cal, soils, params, seeds, device, n_jobs, shear_record)
 
 

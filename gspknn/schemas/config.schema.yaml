@@ -278,10 +278,17 @@ properties:
             type: object
             default: {}
             description: ShearSettings fields to change; unknown fields are an error.
+      replicates:
+        type: integer
+        minimum: 1
+        default: 3
+        description: >-
+          Shear campaigns (each its own packing) per soil in the refinement and the round
+          trip; the (c, phi) of a soil is their mean, and their spread is reported.
       refine_rounds:
         type: integer
         minimum: 0
-        default: 2
+        default: 1
         description: >-
           Rounds that shear the SVM's prediction for every Table I soil and refit it with
           those sets added to the training sets (0: the Latin-hypercube fit alone).

@@ -83,7 +83,7 @@ rule refine_svm:
         "logs/refine_svm.log",
     conda:
         "../../envs/gspknn.yaml"
-    threads: 5  # one process per Table I soil, capped by --cores
+    threads: 15  # one process per soil and replicate, capped by --cores
     params:
         calibration=cfg_json_keys(
             "calibration",
@@ -91,6 +91,7 @@ rule refine_svm:
             "n_train",
             "svm",
             "refine_rounds",
+            "replicates",
             "pressures_kpa",
             "shear",
             "device",
@@ -113,9 +114,11 @@ rule roundtrip:
         "logs/roundtrip.log",
     conda:
         "../../envs/gspknn.yaml"
-    threads: 5  # one process per Table I soil, capped by --cores
+    threads: 15  # one process per soil and replicate, capped by --cores
     params:
-        calibration=cfg_json_keys("calibration", "pressures_kpa", "shear", "device"),
+        calibration=cfg_json_keys(
+            "calibration", "replicates", "pressures_kpa", "shear", "device"
+        ),
         seed=config["seed"],
     shell:
         "gspknn roundtrip --model {input.model} --soil-table {input.soil_table}"
