@@ -41,7 +41,8 @@ from gspknn.evaluation.metrics import class_edges, speed_classes  # noqa: E402
 def _run(row: pd.Series, params: dict, cal: object) -> dict:
     t0 = time.perf_counter()
     rec, _ = cosimulate(row.c_kpa, row.phi_deg, row.slope_deg, params, calibration=cal)
-    return {"v_kmh": rec["v_kmh"], "status": rec["status"], "wall_s": time.perf_counter() - t0}
+    wall = time.perf_counter() - t0
+    return {"v_kmh": rec["v_kmh"], "status": rec["status"], "reason": rec["reason"], "wall_s": wall}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
             f" | {out['v_kmh_hifi']:10.2f} {out['status_hifi']:>11} {out['wall_s_hifi']:6.1f}",
             flush=True,
         )
+        for name in fidelity:
+            if out[f"status_{name}"] not in USABLE:
+                print(f"    {name}: {out[f'status_{name}']}: {out[f'reason_{name}']}", flush=True)
     df = pd.DataFrame(rows)
     if args.out:
         df.to_csv(args.out, index=False, float_format="%.5g")
