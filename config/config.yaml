@@ -61,6 +61,7 @@ calibration:
   svm: {n_iter: 40, cv: 5}
   refine_rounds: 1               # shear the SVM's picks for the Table I soils, correct them
   replicates: 3                  # shear campaigns per soil there and in the round trip (mean)
+  refine_step: 0.5               # damping of the query correction (the picks respond twice)
   device: auto                   # Warp device: auto picks CUDA where present
 
 # Simulator settings that affect a co-simulation's result; they enter every terrain id.

@@ -90,6 +90,7 @@ def test_refinement_mends_the_fit_near_the_soils() -> None:
         }
     )
     params = {"n_train": 30, "svm": {"n_iter": 8, "cv": 3}, "refine_rounds": 3, "replicates": 1}
+    params["refine_step"] = 1.0
     _fake_shear.calls = 0
     cal, sets, metrics = refine_calibration(table, soils, params, 0, "cpu", shear=_fake_shear)
     assert _fake_shear.calls == 12 and sets["round"].tolist() == [1] * 4 + [2] * 4 + [3] * 4
@@ -131,7 +132,7 @@ def test_refine_calibration_cli_writes_its_three_outputs(tmp_path, monkeypatch) 
     _fake_shear.calls = -100  # no failure
     monkeypatch.setattr(campaign, "shear_record", _fake_shear)
     cfg = {"n_sets": 30, "n_train": 24, "svm": {"n_iter": 3, "cv": 2}, "refine_rounds": 1}
-    cfg["replicates"] = 1
+    cfg |= {"replicates": 1, "refine_step": 0.5}
     args = ["refine-calibration", "--table", str(tmp_path / "table.parquet")]
     args += ["--soil-table", str(REPO / "config" / "soils_table1.csv")]
     args += ["--params", json.dumps(cfg), "--seed", "3"]

@@ -218,8 +218,10 @@ def refine_calibration(
     typical set (E[micro | macro]), which need not shear to the (c, phi) it was asked for.
     Each of ``refine_rounds`` rounds shears the calibration's pick for every soil
     (``replicates`` samples, their mean) and moves that soil's query by what the shear
-    missed (a fixed-point iteration on the query, q <- q + (target - obtained)); a soil whose
-    shears all fail keeps its query. The final
+    missed (a damped fixed-point iteration on the query, q <- q + a (target - obtained) with
+    a = ``refine_step``); a soil whose shears all fail keeps its query. The step is damped
+    because the SVM's picks respond about twice as strongly as the query moves (measured on
+    the default campaign: a query 5 degrees lower gave a phi 9-11 degrees lower). The final
     calibration carries the queries as a correction (:func:`with_query_correction`), so
     terrains drawn around a soil get its correction and distant ones none. The SVRs are not
     refitted: the test sets' error is the Latin-hypercube fit's.
@@ -243,7 +245,7 @@ def refine_calibration(
         rows = rows.assign(phi_query_deg=targets[:, 1] + offsets[:, 1])
         rounds.append(rows)
         ok = (rows["status"] == "ok").to_numpy()
-        offsets[ok] -= rows.loc[ok, ["dc_kpa", "dphi_deg"]].to_numpy()
+        offsets[ok] -= params["refine_step"] * rows.loc[ok, ["dc_kpa", "dphi_deg"]].to_numpy()
         cal = with_query_correction(cal0, targets, offsets)
         history.append(
             {

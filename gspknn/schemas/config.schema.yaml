@@ -285,6 +285,14 @@ properties:
         description: >-
           Shear campaigns (each its own packing) per soil in the refinement and the round
           trip; the (c, phi) of a soil is their mean, and their spread is reported.
+      refine_step:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.5
+        description: >-
+          Fraction of a soil's miss by which a refinement round moves its query (1: the plain
+          fixed point; the SVM's picks respond about twice as strongly as the query).
       refine_rounds:
         type: integer
         minimum: 0

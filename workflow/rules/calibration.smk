@@ -91,6 +91,7 @@ rule refine_svm:
             "n_train",
             "svm",
             "refine_rounds",
+            "refine_step",
             "replicates",
             "pressures_kpa",
             "shear",
