@@ -74,8 +74,13 @@ def _ordered_pair(errors: list[str], value: Any, where: str) -> None:
         errors.append(f"{where}: range must be [min, max] with min < max, got {value}")
 
 
-def _semantic_errors(section: str, node: Any) -> list[str]:
-    """Checks a JSON schema cannot express (ordered ranges, conditional requirements)."""
+def _semantic_errors(section: str, node: Any, given: set[str] | None = None) -> list[str]:
+    """Checks a JSON schema cannot express (ordered ranges, conditional requirements).
+
+    ``given``: the keys the caller supplied before the schema filled in defaults (None: all);
+    a check between two keys runs only when both were given, so that a rule may pass a
+    section's subset (the keys it reads) without tripping over a default of another.
+    """
     errors: list[str] = []
     if not isinstance(node, dict):
         return errors
@@ -88,7 +93,8 @@ def _semantic_errors(section: str, node: Any) -> list[str]:
         for key, pair in node.get("ranges", {}).items():
             if isinstance(pair, list) and len(pair) == 2 and not pair[0] <= pair[1]:
                 errors.append(f"calibration.ranges.{key}: range must be [min, max], got {pair}")
-        if node.get("n_train", 0) >= node.get("n_sets", 1):
+        both = given is None or {"n_train", "n_sets"} <= given
+        if both and node.get("n_train", 0) >= node.get("n_sets", 1):
             errors.append("calibration.n_train: must be smaller than calibration.n_sets")
     if section == "evaluation":
         _ordered_pair(errors, node.get("speed_range_kmh"), "evaluation.speed_range_kmh")
@@ -158,9 +164,10 @@ def validate_section(section: str, node: Any) -> Any:
     schema = load_schema()
     if section not in schema["properties"]:
         raise ConfigError(f"unknown config section {section!r}")
+    given = set(node) if isinstance(node, dict) else None
     errors = _schema_errors(node, schema["properties"][section], section)
     if not errors:
-        errors = _semantic_errors(section, node)
+        errors = _semantic_errors(section, node, given)
     _raise(errors, f"config section {section!r}")
     return node
 

@@ -152,6 +152,10 @@ def test_config_checks_and_missing_model(tmp_path, capsys) -> None:
     cfg = load_config()["calibration"]
     with pytest.raises(ConfigError, match="calibration.n_train"):
         validate_section("calibration", {**cfg, "n_train": 80})
+    # a rule's subset of the section (the keys it reads) is checked against its own keys only
+    assert validate_section("calibration", {"n_sets": 6})["n_sets"] == 6
+    with pytest.raises(ConfigError, match="calibration.n_train"):
+        validate_section("calibration", {"n_sets": 6, "n_train": 6})
     with pytest.raises(ConfigError, match="calibration.ranges.mu"):
         validate_section("calibration", {**cfg, "ranges": {**cfg["ranges"], "mu": [0.6, 0.1]}})
     args = [
