@@ -167,15 +167,17 @@ def _shear_soils(
         c = np.array([r["c_kpa"] for r in ok])
         phi = np.array([r["phi_deg"] for r in ok])
         nan = float("nan")
+        c_mean = float(c.mean()) if ok else nan
+        phi_mean = float(phi.mean()) if ok else nan
         rows.append(
             {
                 "soil_id": int(soil.soil_id),
                 "c_target_kpa": float(soil.c_mean_kpa),
                 "phi_target_deg": float(soil.phi_mean_deg),
-                "c_kpa": float(c.mean()) if ok else nan,
-                "phi_deg": float(phi.mean()) if ok else nan,
-                "dc_kpa": float(c.mean()) - soil.c_mean_kpa if ok else nan,
-                "dphi_deg": float(phi.mean()) - soil.phi_mean_deg if ok else nan,
+                "c_kpa": c_mean,
+                "phi_deg": phi_mean,
+                "dc_kpa": c_mean - soil.c_mean_kpa,
+                "dphi_deg": phi_mean - soil.phi_mean_deg,
                 "c_sd_kpa": float(c.std(ddof=1)) if len(ok) > 1 else nan,
                 "phi_sd_deg": float(phi.std(ddof=1)) if len(ok) > 1 else nan,
                 "n_replicates": len(ok),

@@ -298,8 +298,8 @@ properties:
         minimum: 0
         default: 1
         description: >-
-          Rounds that shear the SVM's prediction for every Table I soil and refit it with
-          those sets added to the training sets (0: the Latin-hypercube fit alone).
+          Rounds that shear the calibration's prediction for every Table I soil and move
+          that soil's query by refine_step times the miss (0: the Latin-hypercube fit alone).
       svm:
         type: object
         additionalProperties: false
