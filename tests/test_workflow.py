@@ -48,14 +48,38 @@ def test_bad_config_stops_before_any_job(tmp_path) -> None:
     assert not (wd / "results").exists()
 
 
-def test_quick_runs_repeat_byte_for_byte_in_fresh_directories(tmp_path) -> None:
-    runs = []
-    for name in ("a", "b"):
-        wd = copy_workflow(tmp_path / name)
-        res = run_snakemake(wd, "-j2", "samples", "--configfile", "config/quick.yaml")
-        assert res.returncode == 0, res.stdout + res.stderr
-        runs.append(wd)
-    a, b = runs
+_COMPARED = ("gs_8", "val_4", "val_2")  # the datasets the determinism test rebuilds
+
+
+@pytest.fixture(scope="module")
+def quick_campaign(tmp_path_factory) -> tuple[Path, object, dict]:
+    """The whole quick campaign, run once for this module: (directory, Snakemake's result,
+    what the determinism test compares, read right after the run, since the end-to-end test
+    goes on to change the config in the same directory)."""
+    wd = copy_workflow(tmp_path_factory.mktemp("quick_campaign"))
+    res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml")
+    results = wd / "results"
+    snapshot: dict = {}
+    if res.returncode == 0:
+        snapshot["digests"] = {
+            **_digests(results, "terrain/*.parquet"),
+            **_digests(results, "samples/*.parquet"),
+        }
+        snapshot["datasets"] = {
+            n: pd.read_parquet(results / "datasets" / f"{n}.parquet") for n in _COMPARED
+        }
+        snapshot["table5"] = (results / "tables" / "table5.csv").read_bytes()
+    return wd, res, snapshot
+
+
+def test_quick_runs_repeat_byte_for_byte_in_fresh_directories(tmp_path, quick_campaign) -> None:
+    """A fresh directory that builds only the samples, then two datasets and Table V, gets
+    the same bytes as the whole campaign (run elsewhere, with other jobs in between)."""
+    _, a_res, snapshot = quick_campaign
+    assert a_res.returncode == 0, a_res.stdout + a_res.stderr
+    wd = copy_workflow(tmp_path / "b")
+    res = run_snakemake(wd, "-j2", "samples", "--configfile", "config/quick.yaml")
+    assert res.returncode == 0, res.stdout + res.stderr
     for f in (
         "terrain/rasters.parquet",
         "terrain/preview.png",
@@ -63,26 +87,26 @@ def test_quick_runs_repeat_byte_for_byte_in_fresh_directories(tmp_path) -> None:
         "samples/val_4.parquet",
         "samples/soil_gaussians.csv",
     ):
-        assert (a / "results" / f).is_file()
-    assert (a / "results" / "mlflow.db").is_file()
-    da, db = _digests(a / "results", "**/*.parquet"), _digests(b / "results", "**/*.parquet")
-    assert len(da) == 1 + 8 and da == db
+        assert (wd / "results" / f).is_file()
+    assert (wd / "results" / "mlflow.db").is_file()
+    db = {**_digests(wd / "results", "terrain/*.parquet")}
+    db.update(_digests(wd / "results", "samples/*.parquet"))
+    assert len(db) == 1 + 8 and db == snapshot["digests"]
     # a second invocation has nothing to do
-    res = run_snakemake(a, "-n", "-j2", "samples", "--configfile", "config/quick.yaml")
+    res = run_snakemake(wd, "-n", "-j2", "samples", "--configfile", "config/quick.yaml")
     assert "Nothing to be done" in res.stdout + res.stderr
-    # on to datasets and a table: identical in both directories but for the wall clock
+    # on to datasets and a table: identical to the whole campaign's but for the wall clock
     targets = ["results/datasets/gs_8.parquet", "results/datasets/val_4.parquet"]
     targets.append("results/tables/table5.csv")
-    for wd in runs:
-        res = run_snakemake(wd, "-j2", *targets, "--configfile", "config/quick.yaml")
-        assert res.returncode == 0, res.stdout + res.stderr
-    for name in ("gs_8", "val_4", "val_2"):
-        fa, fb = (pd.read_parquet(w / "results" / "datasets" / f"{name}.parquet") for w in runs)
+    res = run_snakemake(wd, "-j2", *targets, "--configfile", "config/quick.yaml")
+    assert res.returncode == 0, res.stdout + res.stderr
+    for name in _COMPARED:
+        fa = snapshot["datasets"][name]
+        fb = pd.read_parquet(wd / "results" / "datasets" / f"{name}.parquet")
         clock = [c for c in fa.columns if "wall" in c]
         assert clock, "the record keeps its wall time"
         pd.testing.assert_frame_equal(fa.drop(columns=clock), fb.drop(columns=clock))
-    ta, tb = ((w / "results" / "tables" / "table5.csv").read_bytes() for w in runs)
-    assert ta == tb
+    assert (wd / "results" / "tables" / "table5.csv").read_bytes() == snapshot["table5"]
 
 
 def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
@@ -99,11 +123,8 @@ def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
     assert "sample" in out and "rule terrain:" not in out
 
 
-def test_quick_campaign_end_to_end(tmp_path) -> None:
-    import pandas as pd
-
-    wd = copy_workflow(tmp_path)
-    res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml")
+def test_quick_campaign_end_to_end(quick_campaign) -> None:
+    wd, res, _ = quick_campaign
     assert res.returncode == 0, res.stdout + res.stderr
     assert "gspknn campaign: 28 co-simulations (0 done, 28 to run)" in res.stdout + res.stderr
     names = ["gs_4", "gs_8", "random_4", "random_8", "lhs_4", "lhs_8", "val_2", "val_4"]
@@ -213,21 +234,23 @@ def test_quick_campaign_end_to_end(tmp_path) -> None:
     assert 5 in soils
     # DEM co-simulations for real, through to an aggregated dataset: the two terrains of val_2
     # on the coarse quick grains, each continuing its Bekker-Wong steady state, with a short
-    # steady test (about a minute for both)
+    # steady test (about half a minute for both); the calibration of the first run serves
     (wd / "config" / "demrun.yaml").write_text(
-        "cosim:\n  terrain: dem\n  settings: {t_min: 1.0, steady_window: 0.5, t_max: 2.5}\n"
+        "cosim:\n  terrain: dem\n  settings: {t_min: 0.6, steady_window: 0.3, t_max: 1.5}\n"
     )
     target = "results/datasets/val_2.parquet"
     res = run_snakemake(
-        wd, "-j2", target, "--configfile", "config/quick.yaml", "config/soil.yaml",
-        "config/demrun.yaml",
+        wd, "-j2", target, "--configfile", "config/quick.yaml", "config/demrun.yaml"
     )  # fmt: skip
     assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout + res.stderr
+    assert out.count("rule run_cosim:") == 2  # the DAG grows past the sampling checkpoint
+    assert "rule shear_test:" not in out and "rule refine_svm:" not in out
     d = pd.read_parquet(wd / target)
     print(d[["terrain_id", "slope_deg", "status", "v_kmh", "initial_speed", "wall_time"]])
     assert len(d) == 2 and d["terrain"].eq("dem").all()
     assert d["particles"].gt(0).all() and d["micro_mu"].notna().all()
-    assert d["initial_speed"].ge(0.0).all() and d["sim_time"].le(2.5 + 1e-6).all()
+    assert d["initial_speed"].ge(0.0).all() and d["sim_time"].le(1.5 + 1e-6).all()
     usable = d["status"].isin(["ok", "immobilised"])
     assert d.loc[usable, "v_kmh"].ge(0).all() and d.loc[~usable, "v_kmh"].isna().all()
 
@@ -285,7 +308,7 @@ def test_sigkill_mid_campaign_then_resume(tmp_path) -> None:
 
     wd = copy_workflow(tmp_path)
     (wd / "config" / "tiny.yaml").write_text(
-        "sampling:\n  sizes: [3, 6]\n  validation_sizes: [2, 4]\ntracking:\n  enabled: false\n"
+        "sampling:\n  sizes: [2, 4]\n  validation_sizes: [2, 3]\ntracking:\n  enabled: false\n"
     )
     args = ["-j2", "datasets", "--configfile", "config/quick.yaml", "config/tiny.yaml"]
     env = dict(os.environ)
@@ -305,12 +328,12 @@ def test_sigkill_mid_campaign_then_resume(tmp_path) -> None:
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = {p.name: p.stat().st_mtime_ns for p in cosim.glob("t*.parquet")}
-    assert 4 <= len(before) < 3 * 6 + 4, "the kill should land in the middle of the campaign"
+    assert 4 <= len(before) < 3 * 4 + 3, "the kill should land in the middle of the campaign"
     assert run_snakemake(wd, "--unlock", *args[1:]).returncode == 0
     res = run_snakemake(wd, *args)
     assert res.returncode == 0, res.stdout + res.stderr
     after = {p.name: p.stat().st_mtime_ns for p in cosim.glob("t*.parquet")}
-    assert len(after) == 3 * 6 + 4
+    assert len(after) == 3 * 4 + 3
     assert all(after[name] == mtime for name, mtime in before.items())  # none repeated
     for path in (wd / "results").rglob("*.parquet"):
         pq.read_table(path)  # every Parquet is whole
