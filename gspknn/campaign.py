@@ -9,8 +9,13 @@ from pathlib import Path
 from typing import Any
 
 # Seconds per co-simulation job (process start included) when no earlier run has been timed:
-# measured on the project's 2-core CPU machine under load (README, Performance).
-DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.3}
+# measured on the project's 2-core CPU machine under load (README, Performance); dem is the
+# default fidelity's warm-started run (4 simulated s at 107 wall s per simulated second plus
+# 28 s of bed settling).
+DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.3, "dem": 460.0}
+# Seconds per direct shear test (three pressures) when none has been timed: the median of the
+# default campaign's 80 jobs, two at a time, and the quick preset's (README, Performance).
+DEFAULT_SECONDS_PER_SHEAR = {"default": 130.0, "quick": 8.0}
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:
@@ -20,6 +25,26 @@ def planned_runs(sampling: dict[str, Any]) -> int:
     validation sets contribute theirs.
     """
     return len(sampling["methods"]) * max(sampling["sizes"]) + max(sampling["validation_sizes"])
+
+
+def planned_shears(calibration: dict[str, Any], n_soils: int) -> int:
+    """Direct shear tests a calibration config asks for: one per Latin-hypercube set, and
+    ``replicates`` per soil in each refinement round and in the round trip."""
+    per_pass = n_soils * calibration["replicates"]
+    return calibration["n_sets"] + per_pass * (calibration["refine_rounds"] + 1)
+
+
+def shears_done(results: Path, calibration: dict[str, Any], n_soils: int) -> int:
+    """Shear tests behind the calibration outputs already under ``results``: the set records,
+    and a whole refinement or round trip once its table exists."""
+    cal = results / "calibration"
+    n = min(len(list((cal / "shear").glob("set_*.parquet"))), calibration["n_sets"])
+    per_pass = n_soils * calibration["replicates"]
+    if (cal / "refine_sets.parquet").is_file():
+        n += per_pass * calibration["refine_rounds"]
+    if (cal / "roundtrip.csv").is_file():
+        n += per_pass
+    return n
 
 
 def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
@@ -35,24 +60,51 @@ def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
     return out
 
 
+def _per_job(timings: list[float] | None, default: float, what: str) -> tuple[float, str]:
+    if timings and len(timings) >= 3:
+        return statistics.median(timings), f"median of {len(timings)} timed {what}"
+    return default, "default"
+
+
 def estimate(
     sampling: dict[str, Any],
     terrain: str,
     cores: int,
     done: int = 0,
     timings: list[float] | None = None,
+    calibration: dict[str, Any] | None = None,
+    n_soils: int = 5,
+    shears_done: int = 0,
+    shear_timings: list[float] | None = None,
 ) -> str:
-    """One line: runs to do, seconds per run (measured or default), wall-time estimate."""
+    """Runs to do, seconds per run (measured or default) and a wall-time estimate; with
+    ``calibration`` (its config section) the shear tests still to do as well, and the total.
+
+    ``timings`` should be those of the same terrain kind; ``shears_done`` counts the shear
+    tests already behind the outputs on disk (sets, refinement, round trip).
+    """
+    cores = max(cores, 1)
     total = planned_runs(sampling)
     todo = max(total - done, 0)
-    if timings and len(timings) >= 3:
-        per_run = statistics.median(timings)
-        source = f"median of {len(timings)} timed runs"
-    else:
-        per_run = DEFAULT_SECONDS_PER_RUN[terrain]
+    per_run, source = _per_job(timings, DEFAULT_SECONDS_PER_RUN[terrain], "runs")
+    if source == "default":
         source = f"default for {terrain} terrain"
-    seconds = todo * per_run / max(cores, 1)
-    return (
+    seconds = todo * per_run / cores
+    line = (
         f"gspknn campaign: {total} co-simulations ({done} done, {todo} to run) at "
         f"{per_run:.1f} s each ({source}) on {cores} core(s): about {seconds / 60:.0f} min"
+    )
+    if calibration is None:
+        return line
+    n_shear = planned_shears(calibration, n_soils)
+    shear_todo = max(n_shear - shears_done, 0)
+    preset = calibration["shear"]["preset"]
+    per_shear, src = _per_job(shear_timings, DEFAULT_SECONDS_PER_SHEAR[preset], "shear jobs")
+    if src == "default":
+        src = f"default for the {preset} preset"
+    shear_seconds = shear_todo * per_shear / cores
+    return (
+        f"{line}; calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
+        f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min; "
+        f"in all about {(seconds + shear_seconds) / 60:.0f} min"
     )

@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from gspknn.campaign import DEFAULT_SECONDS_PER_RUN, estimate, planned_runs, timed_seconds
+from gspknn.campaign import (
+    DEFAULT_SECONDS_PER_RUN,
+    DEFAULT_SECONDS_PER_SHEAR,
+    estimate,
+    planned_runs,
+    planned_shears,
+    shears_done,
+    timed_seconds,
+)
 
 SAMPLING = {
     "methods": ["gaussian", "random", "lhs"],
@@ -28,3 +36,29 @@ def test_estimate_from_timings_and_default(tmp_path) -> None:
     line = estimate(SAMPLING, "rigid", cores=4)
     minutes = round(2180 * DEFAULT_SECONDS_PER_RUN["rigid"] / 4 / 60)
     assert f"about {minutes} min" in line and "default for rigid" in line
+
+
+CALIBRATION = {"n_sets": 80, "replicates": 3, "refine_rounds": 1, "shear": {"preset": "default"}}
+
+
+def test_calibration_shears_are_planned_counted_and_estimated(tmp_path) -> None:
+    # 80 sets, then the five soils x 3 replicates in one refinement round and the round trip
+    assert planned_shears(CALIBRATION, n_soils=5) == 80 + 15 + 15
+    cal = tmp_path / "calibration"
+    (cal / "shear").mkdir(parents=True)
+    for i in range(30):
+        (cal / "shear" / f"set_{i}.parquet").write_bytes(b"")
+    assert shears_done(tmp_path, CALIBRATION, 5) == 30
+    (cal / "refine_sets.parquet").write_bytes(b"")
+    assert shears_done(tmp_path, CALIBRATION, 5) == 45
+    line = estimate(
+        SAMPLING, "bekker", cores=2, timings=[3.0] * 3,
+        calibration=CALIBRATION, n_soils=5, shears_done=45, shear_timings=[100.0, 120.0, 140.0],
+    )  # fmt: skip
+    # co-simulations 2180 x 3 s / 2 = 54.5 min; shears (110 - 45) x 120 s / 2 = 65 min
+    assert "calibration: 110 shear tests (45 done, 65 to run) at 120 s each" in line
+    assert "about 65 min; in all about 120 min" in line
+    line = estimate(SAMPLING, "dem", cores=2, calibration=CALIBRATION, n_soils=5)
+    assert "default for dem terrain" in line and "default for the default preset" in line
+    per = DEFAULT_SECONDS_PER_RUN["dem"] * 2180 + DEFAULT_SECONDS_PER_SHEAR["default"] * 110
+    assert f"in all about {per / 2 / 60:.0f} min" in line

@@ -141,16 +141,24 @@ def terrain_parameters(terrain_id):
 
 
 onstart:
-    from gspknn.campaign import estimate, timed_seconds
+    from gspknn.campaign import estimate, shears_done, timed_seconds
 
-    done = len(list(Path("results/cosim").glob("t*.parquet")))
-    timings = timed_seconds(Path("benchmarks/run_cosim").glob("*.tsv"))
+    terrain = config["cosim"]["terrain"]
+    n_soils = len(pd.read_csv(config["terrain"]["soil_table"]))
     print(
         estimate(
             config["sampling"],
-            config["cosim"]["terrain"],
+            terrain,
             workflow.cores,
-            done,
-            timings,
+            len(list(Path("results/cosim").glob("t*.parquet"))),
+            timed_seconds(Path("benchmarks/run_cosim", terrain).glob("*.tsv")),
+            calibration=config["calibration"],
+            n_soils=n_soils,
+            shears_done=shears_done(
+                Path("results"), config["calibration"], n_soils
+            ),
+            shear_timings=timed_seconds(
+                Path("benchmarks/shear_test").glob("*.tsv")
+            ),
         )
     )
