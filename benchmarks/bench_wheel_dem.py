@@ -8,6 +8,14 @@ the run, beside Wong-Reece's at the sinkage where it carries the same load, and 
     python benchmarks/bench_wheel_dem.py --slips 0.2 --speed 2 5 10
     python benchmarks/bench_wheel_dem.py --slips 0.2 --dem '{"lugs": 20, "lug_height": 0.03}'
     python benchmarks/bench_wheel_dem.py --device cuda:0 --dem '{"radius": 0.015}'
+    python benchmarks/bench_wheel_dem.py --slips 0.2 --speed 10 --gravity 39.24 \
+        --dem '{"density": 625}'      # inertia / 4 at the same weight stresses
+
+The last form is a similarity experiment: grains 4 x lighter under 4 x the gravity keep every
+stress of self-weight and of the wheel load, the contact laws' forces at a given velocity and
+the Coulomb limits, and divide the grains' inertial stresses (rho v^2) by 4, as at half the
+speed. If the resistance then falls to its value at half the speed, it is inertial; if it stays,
+it comes from the rate terms (the dashpots) or the kinematics.
 
 The soil is the default shear table's (c = 12.3 kPa, phi = 44.3 deg for these micro-parameters,
 r = 0.02 m grains); other grain sizes keep the micro-parameters (trends only).
@@ -29,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
+from gspknn.cosim import dem_terrain  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
 from gspknn.cosim.terrains import BekkerSoil, WheelGeometry, WheelKinematics, wong_reece  # noqa: E402
 from gspknn.dem import MicroParams  # noqa: E402
@@ -104,9 +113,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--distance", type=float, default=1.2, help="m towed")
     p.add_argument("--device", default="cpu")
     p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
+    p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides")
+    p.add_argument("--gravity", type=float, default=9.81, help="m/s^2 on the grains")
     args = p.parse_args(argv)
+    global MICRO
+    MICRO = MICRO.replace(**args.micro)
+    # the bed settles under 9.81 either way (a packing without cohesion, about the same);
+    # the run's gravity is the module's constant, set here for this process only
+    dem_terrain._G = args.gravity
     dem = {**args.dem, "device": args.device}
     print(f"soil c = {C_KPA} kPa, phi = {PHI_DEG} deg; load {args.load:.0f} N; dem {dem}")
+    print(f"micro {MICRO}; gravity on the grains {args.gravity} m/s^2")
     print("speed slip  sinkage_mm  DP/W    torque_Nm  T/RW   MR/W | WR: sinkage_mm  DP/W", end="")
     print("    torque_Nm  T/RW   MR/W | grains  wall_s")
     radius = HMMWVParams().tire_radius
