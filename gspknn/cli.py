@@ -333,7 +333,8 @@ def run_roundtrip(args: argparse.Namespace) -> None:
     log.info(
         "round trip:\n%s",
         table[
-            ["soil_id", "c_target_kpa", "c_kpa", "phi_target_deg", "phi_deg", "within_goal"]
+            ["soil_id", "dc_kpa", "dc_ci95_kpa", "dphi_deg", "dphi_ci95_deg", "within_goal"]
+            + ["goal_verdict"]
         ].to_string(),
     )
 

@@ -8,7 +8,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gspknn.calibration.campaign import fit_svm, micro_design, refine_calibration, shear_settings
+from gspknn.calibration.campaign import (
+    _shear_soils,
+    ci95_half_width,
+    fit_svm,
+    goal_verdict,
+    micro_design,
+    refine_calibration,
+    shear_settings,
+)
 from gspknn.calibration.svm import predict_micro
 from gspknn.cli import EXIT_BAD_INPUT, main
 from gspknn.config import ConfigError, validate_section
@@ -210,3 +218,39 @@ def test_shear_record_units_match_its_own_peaks() -> None:
     c, phi, _ = mohr_coulomb_fit(sig, tau)  # kPa in, kPa out
     assert rec["c_kpa"] == pytest.approx(c, abs=1e-9) and rec["phi_deg"] == pytest.approx(phi)
     assert rec["c_kpa"] > 3.0  # a 60 kPa bond pressure gives several kPa of cohesion
+
+
+def test_goal_verdict_weighs_the_replicates_noise() -> None:
+    # three replicates of c: 7, 8, 9 kPa -> sd 1, t(0.975, 2) = 4.303, half width 2.484 kPa
+    hw = ci95_half_width(np.array([1.0, 1.0, np.nan]), np.array([3, 30, 1]))
+    np.testing.assert_allclose(hw[:2], [4.302653 / np.sqrt(3), 2.045230 / np.sqrt(30)], rtol=1e-5)
+    assert np.isnan(hw[2])  # one replicate: no interval
+    assert goal_verdict(0.2, 0.3, -0.5, 0.5) == "met"
+    assert goal_verdict(0.2, 0.9, -0.5, 0.5) == "undecided"  # the interval crosses 1 kPa
+    assert goal_verdict(1.9, 0.5, 0.0, 0.1) == "missed"  # wholly beyond 1 kPa
+    assert goal_verdict(0.0, 0.1, -2.2, 0.6) == "missed"  # wholly beyond 1.5 deg
+    assert goal_verdict(0.2, np.nan, 0.1, np.nan) == "undecided"  # a single replicate
+    assert goal_verdict(1.8, np.nan, 0.1, np.nan) == "undecided"
+    assert goal_verdict(np.nan, 0.1, 0.1, 0.1) == "undecided"  # every shear failed
+
+
+def test_roundtrip_rows_carry_intervals_and_verdicts() -> None:
+    table = _synthetic_table(40, np.random.default_rng(0))
+    cal, _ = fit_svm(table, 30, {"n_iter": 4, "cv": 2}, seed=0)
+    soils = pd.DataFrame(
+        {"soil_id": [1, 2], "c_mean_kpa": [8.0, 8.0], "phi_mean_deg": [30.0, 30.0]}
+    )
+    # soil 1's replicates read 7.9, 8.0, 8.1 kPa (tight); soil 2's 6, 8, 10 kPa (wide)
+    spread = {(0, 0): -0.1, (0, 1): 0.0, (0, 2): 0.1, (1, 0): -2.0, (1, 1): 0.0, (1, 2): 2.0}
+
+    def shear(micro, params, seed, device):
+        soil, rep = divmod(seed, 10)
+        rec = {"c_kpa": 8.0 + spread[(soil, rep)], "phi_deg": 30.0, "r2": 1.0, "status": "ok"}
+        return {**micro, **rec}, None
+
+    seeds = [[0, 1, 2], [10, 11, 12]]
+    rows = _shear_soils(cal, soils, {}, seeds, "cpu", 1, shear)
+    assert rows["dc_kpa"].abs().max() < 1e-12 and rows["within_goal"].all()
+    np.testing.assert_allclose(rows["dc_ci95_kpa"], 4.302653 * np.array([0.1, 2.0]) / np.sqrt(3))
+    assert rows["goal_verdict"].tolist() == ["met", "undecided"]  # phi sd 0: hw 0
+    assert rows["dphi_ci95_deg"].eq(0.0).all()

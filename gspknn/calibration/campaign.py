@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 from scipy.stats import qmc
+from scipy.stats import t as student_t
 
 from gspknn.calibration.svm import (
     fit_calibration,
@@ -191,7 +192,38 @@ def _shear_soils(
     out["within_goal"] = (out["dc_kpa"].abs() <= ROUNDTRIP_DC_KPA) & (
         out["dphi_deg"].abs() <= ROUNDTRIP_DPHI_DEG
     )
+    n = out["n_replicates"].to_numpy()
+    out["dc_ci95_kpa"] = ci95_half_width(out["c_sd_kpa"].to_numpy(), n)
+    out["dphi_ci95_deg"] = ci95_half_width(out["phi_sd_deg"].to_numpy(), n)
+    out["goal_verdict"] = [
+        goal_verdict(r.dc_kpa, r.dc_ci95_kpa, r.dphi_deg, r.dphi_ci95_deg) for r in out.itertuples()
+    ]
     return out
+
+
+def ci95_half_width(sd: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Half width of the 95 % confidence interval of a mean of n replicates with sample
+    standard deviation sd (Student's t with n - 1 degrees of freedom); NaN below two."""
+    sd, n = np.asarray(sd, float), np.asarray(n, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        hw = student_t.ppf(0.975, n - 1) * sd / np.sqrt(n)
+    return np.where(n >= 2, hw, np.nan)
+
+
+def goal_verdict(dc: float, hw_c: float, dphi: float, hw_phi: float) -> str:
+    """Whether a soil's round trip meets the goal (|dc| <= 1 kPa, |dphi| <= 1.5 deg) beyond
+    the replicates' noise: ``met`` if both 95 % intervals lie inside the goal, ``missed`` if
+    either lies wholly outside it, else ``undecided`` (also with fewer than two replicates,
+    or for a soil whose shears all failed)."""
+    if not (math.isfinite(dc) and math.isfinite(dphi)):
+        return "undecided"
+    hw_c = hw_c if math.isfinite(hw_c) else math.inf
+    hw_phi = hw_phi if math.isfinite(hw_phi) else math.inf
+    if abs(dc) - hw_c > ROUNDTRIP_DC_KPA or abs(dphi) - hw_phi > ROUNDTRIP_DPHI_DEG:
+        return "missed"
+    if abs(dc) + hw_c <= ROUNDTRIP_DC_KPA and abs(dphi) + hw_phi <= ROUNDTRIP_DPHI_DEG:
+        return "met"
+    return "undecided"
 
 
 def _replicate_seeds(seed: int, stream: int, n_soils: int, replicates: int, *key: int) -> list:
