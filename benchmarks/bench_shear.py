@@ -3,12 +3,19 @@ one Warp device, with the fitted (c, phi), for the default and quick presets and
 boxes (``--scale k`` multiplies the box's length and width by k, the grain count by k^2).
 
     python benchmarks/bench_shear.py --device cuda:0 --preset default --scale 1 2 4
+    python benchmarks/bench_shear.py --micro '{"cohesion": 5e4}' --inertial-number 2e-3 0.1 0.3
+
+``--inertial-number`` repeats the campaign at each shear rate (I = gamma_dot d / sqrt(sigma /
+rho_s), the default box's own is 2e-3), ``--pressures`` sets the normal stresses (kPa) and
+``--micro`` overrides the micro-parameters: a study of the strength at a wheel's rate and
+confinement rather than the calibration's.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
@@ -30,29 +37,39 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--preset", default="default", choices=["default", "quick"])
     p.add_argument("--scale", type=float, nargs="+", default=[1.0])
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--inertial-number", type=float, nargs="+", default=None)
+    p.add_argument("--pressures", type=float, nargs="+", default=[25.0, 50.0, 100.0], help="kPa")
+    p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides (JSON)")
     args = p.parse_args(argv)
+    micro = MICRO.replace(**args.micro)
     wp.config.quiet = True
     wp.init()
     device = resolve_device(args.device)
     base = ShearSettings.quick() if args.preset == "quick" else ShearSettings()
-    print(f"device {device} ({wp.get_device(device).name}); preset {args.preset}; micro {MICRO}")
-    print("scale  n_particles  c_kpa   phi_deg  r2      wall_s  per_pressure_s")
+    print(f"device {device} ({wp.get_device(device).name}); preset {args.preset}; micro {micro}")
+    print(f"pressures {args.pressures} kPa")
+    print("scale  inertial_no  n_particles  c_kpa   phi_deg  r2      wall_s  per_pressure_s")
+    rates = args.inertial_number or [base.inertial_number]
     for k in args.scale:
-        s = dataclasses.replace(
-            base,
-            length=base.length * k,
-            width=base.width * k,
-            n_particles=round(base.n_particles * k * k),
-        )
-        t0 = time.perf_counter()
-        res = shear_campaign(MICRO, s, seed=args.seed, device=device)
-        wall = time.perf_counter() - t0
-        per = [r.wall_time_s for r in res.results]
-        print(
-            f"{k:5.2f}  {res.results[0].n_particles:11d}  {res.c_kpa:6.2f}  {res.phi_deg:7.2f}"
-            f"  {res.r2:.4f}  {wall:6.1f}  {' '.join(f'{t:.1f}' for t in per)}",
-            flush=True,
-        )
+        for inertial in rates:
+            s = dataclasses.replace(
+                base,
+                length=base.length * k,
+                width=base.width * k,
+                n_particles=round(base.n_particles * k * k),
+                inertial_number=inertial,
+            )
+            t0 = time.perf_counter()
+            pressures = [1e3 * v for v in args.pressures]
+            res = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
+            wall = time.perf_counter() - t0
+            per = [r.wall_time_s for r in res.results]
+            print(
+                f"{k:5.2f}  {inertial:11.3g}  {res.results[0].n_particles:11d}  {res.c_kpa:6.2f}"
+                f"  {res.phi_deg:7.2f}  {res.r2:.4f}  {wall:6.1f}"
+                f"  {' '.join(f'{t:.1f}' for t in per)}",
+                flush=True,
+            )
     return 0
 
 
