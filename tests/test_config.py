@@ -32,6 +32,7 @@ def test_shipped_configs_validate(default_config, quick_config) -> None:
         (("seed",), -1, "seed"),
         (("tracking", "enabled"), "yes", "tracking.enabled"),
         (("cosim", "dem"), {"radius": -0.02}, "cosim.dem.radius"),
+        (("cosim", "dem"), {"warm_start_cap": -1.0}, "cosim.dem.warm_start_cap"),
         (("evaluation", "speed_range_kmh"), [80.0, 0.0], "evaluation.speed_range_kmh"),
     ],
 )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -18,6 +19,7 @@ from gspknn.cosim import (
     simulate,
     simulate_vmax,
 )
+from gspknn.cosim.run import dem_warm_start
 from gspknn.vehicle import HMMWVParams
 
 
@@ -128,6 +130,31 @@ def test_warm_start_from_below_and_above_converges():
         )
         assert rec.status == "ok"
         assert rec.v_max == pytest.approx(cold.v_max, rel=0.03)
+
+
+def test_dem_warm_start_caps_the_bekker_wong_state():
+    """A DEM run continues a Bekker-Wong steady state slower than the cap as it is, starts a
+    faster one at the cap in the shift logic's gear (to accelerate from below), and starts
+    from rest after a Bekker-Wong run without a steady speed."""
+    slow = simulate_vmax(15.0, 40.0, 25.0, "bekker")
+    fast = simulate_vmax(15.0, 40.0, 0.0, "bekker")
+    assert slow.status == fast.status == "ok" and 0.0 < slow.v_max < 4.0 < fast.v_max
+    kept = dem_warm_start(slow, cap=4.0)
+    assert kept == {
+        "initial_speed": slow.v_max,
+        "initial_gear": slow.gear,
+        "initial_locked": slow.locked,
+        "initial_engine_rpm": slow.engine_rpm,
+    }
+    capped = dem_warm_start(fast, cap=4.0)
+    assert capped["initial_speed"] == 4.0 and capped["initial_gear"] == 0
+    assert capped["initial_locked"] is None and capped["initial_engine_rpm"] == 0.0
+    assert dem_warm_start(fast, cap=None)["initial_speed"] == fast.v_max
+    stuck = dataclasses.replace(fast, status="immobilised", v_max=0.0)
+    assert dem_warm_start(stuck, cap=4.0) == {}
+    # the capped state is one a run can start from, and it speeds up from there
+    rec = simulate_vmax(15.0, 40.0, 0.0, "bekker", {**capped, "t_max": 3.0})
+    assert rec.initial_speed == 4.0 and rec.v_final > 4.0
 
 
 def test_warm_start_rejects_a_bad_state():

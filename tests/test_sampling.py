@@ -212,3 +212,28 @@ def test_terrain_id_changes_with_the_simulator_version(monkeypatch) -> None:
     before = terrain_id(7.6, 32.8, 12.0, sim)
     monkeypatch.setattr(designs_module, "SIMULATOR_VERSION", "next")
     assert terrain_id(7.6, 32.8, 12.0, sim) != before
+
+
+def test_dem_ids_follow_the_dem_defaults_and_bekker_ids_do_not(monkeypatch) -> None:
+    """A DEM run's id covers its DEM settings with their defaults resolved: writing out a
+    default keeps the id, and a changed default (a protocol change) gives new DEM ids, while
+    the ids of Bekker-Wong runs ignore the DEM section altogether."""
+    import dataclasses
+
+    import gspknn.cosim.dem_terrain as dem_terrain
+
+    dem = {"terrain": "dem", "settings": {}, "dem": {}}
+    bekker = {"terrain": "bekker", "settings": {}, "dem": {}}
+    a, b = terrain_id(7.6, 32.8, 12.0, dem), terrain_id(7.6, 32.8, 12.0, bekker)
+    explicit = {**dem, "dem": {"warm_start_cap": 3.0}}
+    assert terrain_id(7.6, 32.8, 12.0, explicit) == a
+    assert terrain_id(7.6, 32.8, 12.0, {**dem, "dem": {"warm_start_cap": 5.0}}) != a
+    new_default = dataclasses.make_dataclass(
+        "DemTerrainSettings",
+        [("warm_start_cap", float | None, dataclasses.field(default=None))],
+        bases=(dem_terrain.DemTerrainSettings,),
+        frozen=True,
+    )
+    monkeypatch.setattr(dem_terrain, "DemTerrainSettings", new_default)
+    assert terrain_id(7.6, 32.8, 12.0, dem) != a
+    assert terrain_id(7.6, 32.8, 12.0, bekker) == b

@@ -80,6 +80,7 @@ def test_cli_refuses_a_mismatched_terrain_id(tmp_path, capsys) -> None:
         (7.6, 32.8, 5.0, {"terrain": "rigid", "settings": {"initial_speed": -2}}, "initial_speed"),
         (7.6, 32.8, 5.0, {"terrain": "bekker", "settings": {"slip_limit": 1.2}}, "slip_limit"),
         (7.6, 32.8, 5.0, {"terrain": "dem", "dem": {"lugs": -3}}, "lugs"),
+        (7.6, 32.8, 5.0, {"terrain": "dem", "dem": {"warm_start_cap": 0.0}}, "warm_start_cap"),
         (-1.0, 32.8, 5.0, {"terrain": "rigid"}, "terrain out of range"),
         (7.6, 95.0, 5.0, {"terrain": "rigid"}, "terrain out of range"),
         (7.6, 32.8, float("nan"), {"terrain": "rigid"}, "--slope"),

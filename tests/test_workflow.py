@@ -250,7 +250,7 @@ def test_quick_campaign_end_to_end(quick_campaign) -> None:
     print(d[["terrain_id", "slope_deg", "status", "v_kmh", "initial_speed", "wall_time"]])
     assert len(d) == 2 and d["terrain"].eq("dem").all()
     assert d["particles"].gt(0).all() and d["micro_mu"].notna().all()
-    assert d["initial_speed"].ge(0.0).all() and d["sim_time"].le(1.5 + 1e-6).all()
+    assert d["initial_speed"].between(0.0, 3.0).all() and d["sim_time"].le(1.5 + 1e-6).all()
     usable = d["status"].isin(["ok", "immobilised"])
     assert d.loc[usable, "v_kmh"].ge(0).all() and d.loc[~usable, "v_kmh"].isna().all()
 

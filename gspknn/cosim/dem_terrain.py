@@ -97,6 +97,12 @@ class DemTerrainSettings:
     # the same (c, phi, slope) on Bekker-Wong soil (speed, gear, lock-up, engine speed) and
     # drives on until the steady state on DEM soil (``gspknn.cosim.run.simulate_vmax``)
     warm_start: bool = True
+    # m/s, the most the warm start may carry onto the grains: above it the vehicle starts at
+    # this speed in the shift logic's gear and accelerates to its DEM steady state from below,
+    # as the paper's accelerating vehicle does, instead of being braked down to it from the
+    # Bekker-Wong speed (the grains' inertial drag at speed made that approach dig in); None:
+    # the Bekker-Wong state, uncapped
+    warm_start_cap: float | None = 3.0
     # left-right symmetry: patches under the left wheels only (FL, RL), the right wheels get the
     # mirror images of their wrenches (module docstring)
     symmetric: bool = True
@@ -118,6 +124,10 @@ class DemTerrainSettings:
             )
         if self.lugs < 0 or (self.lugs and not (self.lug_height > 0 and self.lug_thickness > 0)):
             raise ValueError("cosim.dem: lugs must be >= 0, with positive lug_height/thickness")
+        if self.warm_start_cap is not None and not self.warm_start_cap > 0.0:
+            raise ValueError(
+                f"cosim.dem.warm_start_cap must be positive or null, got {self.warm_start_cap}"
+            )
         if self.depth < 4.0 * self.radius:
             raise ValueError("cosim.dem.depth must be at least two grain diameters")
 

@@ -15,9 +15,11 @@ Warm start (``CosimSettings.initial_speed`` > 0): the vehicle starts rolling wit
 that speed at full throttle, in a given (or the shift logic's) gear and lock-up state. The DEM
 terrain uses it by default to continue the Bekker-Wong launch of the same terrain (a vehicle
 driving onto the grains at speed; ``DemTerrainSettings.warm_start``): a launch from rest takes
-15-40 simulated seconds, a continuation 3-5 (t_min plus the steady window). The shift schedule
-and the lock-up have hysteresis, so a steady state can depend on the state it is reached from;
-the record keeps the initial speed.
+15-40 simulated seconds, a continuation 3-5 (t_min plus the steady window). A Bekker-Wong speed
+above ``DemTerrainSettings.warm_start_cap`` becomes a rolling start at the cap
+(``dem_warm_start``), so that the vehicle reaches its DEM steady state from below. The shift
+schedule and the lock-up have hysteresis, so a steady state can depend on the state it is
+reached from; the record keeps the initial speed.
 
 Stepping: Pinocchio's articulated-body algorithm with the wheel-terrain wrenches as external
 forces in each joint's local frame, semi-implicit Euler (v += dt a; q = integrate(q, v dt)).
@@ -392,14 +394,7 @@ def simulate_vmax(
                 pressure_sinkage=pressure_sinkage,
             )
             pre_wall = pre.wall_time
-            if pre.status == "ok" and pre.v_max > 0.0:  # else: from rest
-                st = replace(
-                    st,
-                    initial_speed=pre.v_max,
-                    initial_gear=pre.gear,
-                    initial_locked=pre.locked,
-                    initial_engine_rpm=pre.engine_rpm,
-                )
+            st = replace(st, **dem_warm_start(pre, dem_st.warm_start_cap))
         st = replace(st, dt=dem_st.exchange_dt)  # the DEM terrain's own exchange step
         terr: Terrain = DemTerrain(geom, micro, slope_deg, dem_st, dt=st.dt, seed=seed)
     else:
@@ -419,6 +414,29 @@ def simulate_vmax(
         rec.particles = terr.stats.particles  # type: ignore[attr-defined]
         rec.device = terr.solver.device if terr.solver is not None else "n/a"  # type: ignore
     return rec
+
+
+def dem_warm_start(pre: RunRecord, cap: float | None) -> dict[str, Any]:
+    """The initial state a DEM run takes from the Bekker-Wong run ``pre`` of its terrain
+    (``CosimSettings`` fields): its steady state (speed, gear, lock-up, engine speed), or, if
+    that is faster than ``cap``, a rolling start at ``cap`` in the shift logic's gear, from
+    which the vehicle accelerates to its DEM steady state; nothing (a start from rest) if
+    ``pre`` has no positive steady speed."""
+    if pre.status != "ok" or not pre.v_max > 0.0:
+        return {}
+    if cap is not None and pre.v_max > cap:
+        return {
+            "initial_speed": float(cap),
+            "initial_gear": 0,
+            "initial_locked": None,
+            "initial_engine_rpm": 0.0,
+        }
+    return {
+        "initial_speed": pre.v_max,
+        "initial_gear": pre.gear,
+        "initial_locked": pre.locked,
+        "initial_engine_rpm": pre.engine_rpm,
+    }
 
 
 class TractionLimitError(ValueError):

@@ -55,10 +55,13 @@ def design_names(sampling: dict[str, Any]) -> list[str]:
 
 def simulator_key(cosim: dict[str, Any]) -> dict[str, Any]:
     """The part of the ``cosim`` section that determines a run's result: everything but the
-    DEM fidelity (``dem``) unless the terrain is ``dem``."""
+    DEM fidelity (``dem``) unless the terrain is ``dem``; then the DEM settings in full, their
+    defaults resolved, so that a changed default gives DEM runs new ids."""
     if cosim.get("terrain") != "dem":
         return {k: v for k, v in cosim.items() if k != "dem"}
-    return dict(cosim)
+    from gspknn.cosim.dem_terrain import DemTerrainSettings
+
+    return {**cosim, "dem": DemTerrainSettings.from_dict(cosim.get("dem")).to_dict()}
 
 
 def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[str, Any]) -> str:

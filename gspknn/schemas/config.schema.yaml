@@ -207,6 +207,12 @@ properties:
           patch_length: {type: number, exclusiveMinimum: 0}
           depth: {type: number, exclusiveMinimum: 0}
           warm_start: {type: boolean}
+          warm_start_cap:
+            type: [number, "null"]
+            exclusiveMinimum: 0
+            description: >-
+              m/s; a Bekker-Wong warm start faster than this becomes a rolling start at this
+              speed, from which the vehicle accelerates to its DEM steady state (default 3).
           device: {type: string, minLength: 1}
 
   tracking:
