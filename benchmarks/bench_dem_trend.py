@@ -3,12 +3,15 @@
 
 Each terrain of the grid (slopes x soils) is one co-simulation through the workflow's own entry
 point (``gspknn.cosim.stage.cosimulate``) with ``terrain: dem``; the runs go to a process pool.
-The protocol is the config's ``cosim`` section with the ``--dem`` and ``--settings`` overrides;
-the default here is a launch from rest (no Bekker-Wong warm start) with traction control,
-because a warm start at the Bekker-Wong speed is braked by the grains (README, DEM traction).
+The protocol is the workflow's default DEM protocol (default fidelity; the Bekker-Wong warm
+start, capped at ``warm_start_cap``) with a shortened steady test, and the ``--dem`` and
+``--settings`` overrides, e.g. a launch from rest with traction control on coarse grains:
 
     python benchmarks/bench_dem_trend.py --model results/calibration/svm.joblib \\
-        --slopes 0 6 12 --soils 6:28 14:42 --jobs 2 --out results/dem_trend.csv
+        --slopes 0 8 --soils 6:28 14:42 --jobs 2 --out results/dem_trend.csv
+    python benchmarks/bench_dem_trend.py --model quick/results/calibration/svm.joblib \\
+        --dem '{"radius": 0.04, "depth": 0.32, "warm_start": false}' \\
+        --settings '{"t_max": 10, "t_min": 4, "steady_window": 2, "slip_limit": 0.3}'
 
 Prints one row per terrain and whether v falls with slope (each soil) and rises from the
 weaker soil to the stronger (each slope). The calibration's grains should be the run's: with
@@ -31,8 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import pandas as pd  # noqa: E402
 
-DEM = {"radius": 0.04, "depth": 0.32, "warm_start": False}
-SETTINGS = {"t_max": 10.0, "t_min": 4.0, "steady_window": 2.0, "slip_limit": 0.3}
+DEM: dict = {}
+SETTINGS = {"t_max": 6.0, "t_min": 3.0, "steady_window": 1.5}
 
 
 def _one(args: tuple) -> dict:
@@ -59,7 +62,7 @@ def _soil(text: str) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--model", required=True, help="calibration SVM (joblib)")
-    p.add_argument("--slopes", type=float, nargs="+", default=[0.0, 6.0, 12.0])
+    p.add_argument("--slopes", type=float, nargs="+", default=[0.0, 8.0])
     p.add_argument("--soils", type=_soil, nargs="+", default=[(6.0, 28.0), (14.0, 42.0)])
     p.add_argument("--dem", type=json.loads, default={}, help="cosim.dem overrides (JSON)")
     p.add_argument("--settings", type=json.loads, default={}, help="cosim.settings (JSON)")
