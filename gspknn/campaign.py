@@ -47,6 +47,25 @@ def shears_done(results: Path, calibration: dict[str, Any], n_soils: int) -> int
     return n
 
 
+def records_done(results: Path) -> int:
+    """Co-simulations already on disk for the designs sampled under ``results``: the terrain
+    ids of the sample manifests that have a record in ``results/cosim`` (records of other
+    configs, e.g. another terrain kind, do not count). Without manifests, every record."""
+    records = {p.stem for p in (results / "cosim").glob("t*.parquet")}
+    manifests = sorted((results / "samples").glob("*.parquet"))
+    if not manifests:
+        return len(records)
+    import pyarrow.parquet as pq
+
+    ids: set[str] = set()
+    for path in manifests:
+        try:
+            ids |= set(pq.read_table(path, columns=["terrain_id"]).column(0).to_pylist())
+        except (OSError, KeyError, ValueError):
+            continue
+    return len(ids & records)
+
+
 def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
     """Wall seconds of earlier co-simulation jobs, from Snakemake's benchmark TSV files."""
     out = []

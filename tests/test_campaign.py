@@ -8,6 +8,7 @@ from gspknn.campaign import (
     estimate,
     planned_runs,
     planned_shears,
+    records_done,
     shears_done,
     timed_seconds,
 )
@@ -62,3 +63,18 @@ def test_calibration_shears_are_planned_counted_and_estimated(tmp_path) -> None:
     assert "default for dem terrain" in line and "default for the default preset" in line
     per = DEFAULT_SECONDS_PER_RUN["dem"] * 2180 + DEFAULT_SECONDS_PER_SHEAR["default"] * 110
     assert f"in all about {per / 2 / 60:.0f} min" in line
+
+
+def test_records_done_counts_the_sampled_terrains_only(tmp_path) -> None:
+    import pandas as pd
+
+    (tmp_path / "cosim").mkdir()
+    for tid in ("t01", "t02", "t99"):  # t99: a record of another config
+        (tmp_path / "cosim" / f"{tid}.parquet").write_bytes(b"")
+    assert records_done(tmp_path) == 3  # no manifests yet: every record
+    (tmp_path / "samples").mkdir()
+    samples = tmp_path / "samples"
+    pd.DataFrame({"terrain_id": ["t01", "t02", "t03"]}).to_parquet(samples / "a.parquet")
+    pd.DataFrame({"terrain_id": ["t02", "t04"]}).to_parquet(samples / "b.parquet")
+    (tmp_path / "samples" / "broken.parquet").write_bytes(b"not parquet")
+    assert records_done(tmp_path) == 2

@@ -141,7 +141,7 @@ def terrain_parameters(terrain_id):
 
 
 onstart:
-    from gspknn.campaign import estimate, shears_done, timed_seconds
+    from gspknn.campaign import estimate, records_done, shears_done, timed_seconds
 
     terrain = config["cosim"]["terrain"]
     n_soils = len(pd.read_csv(config["terrain"]["soil_table"]))
@@ -150,7 +150,7 @@ onstart:
             config["sampling"],
             terrain,
             workflow.cores,
-            len(list(Path("results/cosim").glob("t*.parquet"))),
+            records_done(Path("results")),
             timed_seconds(Path("benchmarks/run_cosim", terrain).glob("*.tsv")),
             calibration=config["calibration"],
             n_soils=n_soils,
