@@ -50,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"pressures {args.pressures} kPa")
     print("scale  inertial_no  n_particles  c_kpa   phi_deg  r2      wall_s  per_pressure_s")
     rates = args.inertial_number or [base.inertial_number]
+    pressures = [1e3 * v for v in args.pressures]
     for k in args.scale:
         for inertial in rates:
             s = dataclasses.replace(
@@ -60,7 +61,6 @@ def main(argv: list[str] | None = None) -> int:
                 inertial_number=inertial,
             )
             t0 = time.perf_counter()
-            pressures = [1e3 * v for v in args.pressures]
             res = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
             wall = time.perf_counter() - t0
             per = [r.wall_time_s for r in res.results]

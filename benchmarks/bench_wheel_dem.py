@@ -52,12 +52,15 @@ def _rot_y(a: float) -> np.ndarray:
     return np.array([[[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]])
 
 
-def run(slip: float, speed: float, load: float, mass: float, distance: float, dem: dict) -> dict:
+def run(
+    slip: float, speed: float, load: float, mass: float, distance: float, dem: dict,
+    micro: MicroParams = MICRO,
+) -> dict:  # fmt: skip
     """One towed-wheel run: settle under the load for 0.15 s, then tow ``distance`` metres."""
     veh = HMMWVParams()
     geom = WheelGeometry(veh.tire_radius, veh.tire_width)
     st = DemTerrainSettings.from_dict({"symmetric": False, **dem})
-    terr = DemTerrain(geom, MICRO, 0.0, st, dt=st.exchange_dt, n_wheels=1, seed=3)
+    terr = DemTerrain(geom, micro, 0.0, st, dt=st.exchange_dt, n_wheels=1, seed=3)
     dt = st.exchange_dt
     spin = speed / ((1.0 - slip) * geom.radius)
     x, z, vz, ang = 0.0, geom.radius, 0.0, 0.0
@@ -116,20 +119,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides")
     p.add_argument("--gravity", type=float, default=9.81, help="m/s^2 on the grains")
     args = p.parse_args(argv)
-    global MICRO
-    MICRO = MICRO.replace(**args.micro)
+    micro = MICRO.replace(**args.micro)
     # the bed settles under 9.81 either way (a packing without cohesion, about the same);
     # the run's gravity is the module's constant, set here for this process only
     dem_terrain._G = args.gravity
     dem = {**args.dem, "device": args.device}
     print(f"soil c = {C_KPA} kPa, phi = {PHI_DEG} deg; load {args.load:.0f} N; dem {dem}")
-    print(f"micro {MICRO}; gravity on the grains {args.gravity} m/s^2")
+    print(f"micro {micro}; gravity on the grains {args.gravity} m/s^2")
     print("speed slip  sinkage_mm  DP/W    torque_Nm  T/RW   MR/W | WR: sinkage_mm  DP/W", end="")
     print("    torque_Nm  T/RW   MR/W | grains  wall_s")
     radius = HMMWVParams().tire_radius
     for speed in args.speed:
         for slip in args.slips:
-            r = run(slip, speed, args.load, args.mass, args.distance, dem)
+            r = run(slip, speed, args.load, args.mass, args.distance, dem, micro)
             gross, gross_wr = (
                 r["torque"] / (radius * args.load),
                 r["wr_torque"] / (radius * args.load),

@@ -27,11 +27,16 @@ def planned_runs(sampling: dict[str, Any]) -> int:
     return len(sampling["methods"]) * max(sampling["sizes"]) + max(sampling["validation_sizes"])
 
 
+def _soil_pass(calibration: dict[str, Any], n_soils: int) -> int:
+    """Shear tests of one pass over the soils (a refinement round or the round trip)."""
+    return n_soils * calibration["replicates"]
+
+
 def planned_shears(calibration: dict[str, Any], n_soils: int) -> int:
     """Direct shear tests a calibration config asks for: one per Latin-hypercube set, and
     ``replicates`` per soil in each refinement round and in the round trip."""
-    per_pass = n_soils * calibration["replicates"]
-    return calibration["n_sets"] + per_pass * (calibration["refine_rounds"] + 1)
+    passes = calibration["refine_rounds"] + 1
+    return calibration["n_sets"] + _soil_pass(calibration, n_soils) * passes
 
 
 def shears_done(results: Path, calibration: dict[str, Any], n_soils: int) -> int:
@@ -39,7 +44,7 @@ def shears_done(results: Path, calibration: dict[str, Any], n_soils: int) -> int
     and a whole refinement or round trip once its table exists."""
     cal = results / "calibration"
     n = min(len(list((cal / "shear").glob("set_*.parquet"))), calibration["n_sets"])
-    per_pass = n_soils * calibration["replicates"]
+    per_pass = _soil_pass(calibration, n_soils)
     if (cal / "refine_sets.parquet").is_file():
         n += per_pass * calibration["refine_rounds"]
     if (cal / "roundtrip.csv").is_file():
@@ -79,10 +84,14 @@ def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
     return out
 
 
-def _per_job(timings: list[float] | None, default: float, what: str) -> tuple[float, str]:
+def _per_job(
+    timings: list[float] | None, default: float, default_source: str, what: str
+) -> tuple[float, str]:
+    """Seconds per job and where they come from: the median of three or more timings, else
+    the default."""
     if timings and len(timings) >= 3:
         return statistics.median(timings), f"median of {len(timings)} timed {what}"
-    return default, "default"
+    return default, default_source
 
 
 def estimate(
@@ -105,9 +114,9 @@ def estimate(
     cores = max(cores, 1)
     total = planned_runs(sampling)
     todo = max(total - done, 0)
-    per_run, source = _per_job(timings, DEFAULT_SECONDS_PER_RUN[terrain], "runs")
-    if source == "default":
-        source = f"default for {terrain} terrain"
+    per_run, source = _per_job(
+        timings, DEFAULT_SECONDS_PER_RUN[terrain], f"default for {terrain} terrain", "runs"
+    )
     seconds = todo * per_run / cores
     line = (
         f"gspknn campaign: {total} co-simulations ({done} done, {todo} to run) at "
@@ -118,9 +127,12 @@ def estimate(
     n_shear = planned_shears(calibration, n_soils)
     shear_todo = max(n_shear - shears_done, 0)
     preset = calibration["shear"]["preset"]
-    per_shear, src = _per_job(shear_timings, DEFAULT_SECONDS_PER_SHEAR[preset], "shear jobs")
-    if src == "default":
-        src = f"default for the {preset} preset"
+    per_shear, src = _per_job(
+        shear_timings,
+        DEFAULT_SECONDS_PER_SHEAR[preset],
+        f"default for the {preset} preset",
+        "shear jobs",
+    )
     shear_seconds = shear_todo * per_shear / cores
     return (
         f"{line}; calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
