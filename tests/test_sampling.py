@@ -237,3 +237,24 @@ def test_dem_ids_follow_the_dem_defaults_and_bekker_ids_do_not(monkeypatch) -> N
     monkeypatch.setattr(dem_terrain, "DemTerrainSettings", new_default)
     assert terrain_id(7.6, 32.8, 12.0, dem) != a
     assert terrain_id(7.6, 32.8, 12.0, bekker) == b
+
+
+def test_dem_terrain_ids_do_not_load_the_simulators():
+    """The Snakefile computes DEM terrain ids when it is parsed (a dry run included): that must
+    not load Pinocchio or Warp, the co-simulation jobs' own imports."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from gspknn.sampling.designs import terrain_id\n"
+        "import gspknn.cosim\n"
+        "a = terrain_id(7.6, 32.8, 12.0, {'terrain': 'dem', 'dem': {}})\n"
+        "b = terrain_id(7.6, 32.8, 12.0, {'terrain': 'dem', 'dem': {'radius': 0.02}})\n"
+        "assert a == b, (a, b)\n"
+        "print(sorted(m for m in ('pinocchio', 'warp', 'torch') if m in sys.modules))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -1,53 +1,56 @@
-"""Co-simulation stage: terrains behind one wheel-wrench interface and the v_max protocol."""
+"""Co-simulation stage: terrains behind one wheel-wrench interface and the v_max protocol.
 
-from gspknn.cosim.run import (
-    CosimSettings,
-    RunRecord,
-    SteadyState,
-    TractionLimitError,
-    rigid_gradeability,
-    rigid_steady_state,
-    simulate,
-    simulate_vmax,
-)
-from gspknn.cosim.terrains import (
-    REPRESENTATIVE_PRESSURE_SINKAGE,
-    BekkerSoil,
-    BekkerWongTerrain,
-    RigidParams,
-    RigidTerrain,
-    Terrain,
-    WheelGeometry,
-    WheelKinematics,
-    WheelWrench,
-    WongReeceParams,
-    bekker_normal,
-    make_terrain,
-    static_sinkage,
-    wong_reece,
-)
+The names below are loaded on first use (PEP 562), so that importing a light submodule, such
+as :mod:`gspknn.cosim.dem_terrain` for its settings when the Snakefile computes terrain ids,
+does not load the vehicle model (Pinocchio) with it."""
 
-__all__ = [
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_RUN = (
+    "CosimSettings",
+    "RunRecord",
+    "SteadyState",
+    "TractionLimitError",
+    "rigid_gradeability",
+    "rigid_steady_state",
+    "simulate",
+    "simulate_vmax",
+)
+_TERRAINS = (
     "REPRESENTATIVE_PRESSURE_SINKAGE",
     "BekkerSoil",
     "BekkerWongTerrain",
-    "CosimSettings",
     "RigidParams",
     "RigidTerrain",
-    "RunRecord",
-    "SteadyState",
     "Terrain",
-    "TractionLimitError",
     "WheelGeometry",
     "WheelKinematics",
     "WheelWrench",
     "WongReeceParams",
     "bekker_normal",
     "make_terrain",
-    "rigid_gradeability",
-    "rigid_steady_state",
-    "simulate",
-    "simulate_vmax",
     "static_sinkage",
     "wong_reece",
-]
+)
+_HOME = {
+    **dict.fromkeys(_RUN, "gspknn.cosim.run"),
+    **dict.fromkeys(_TERRAINS, "gspknn.cosim.terrains"),
+}
+
+__all__ = sorted(_HOME)
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'gspknn.cosim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
