@@ -9,6 +9,13 @@ boxes (``--scale k`` multiplies the box's length and width by k, the grain count
 rho_s), the default box's own is 2e-3), ``--pressures`` sets the normal stresses (kPa) and
 ``--micro`` overrides the micro-parameters: a study of the strength at a wheel's rate and
 confinement rather than the calibration's.
+
+``--radius`` shears finer (or coarser) grains in the same box (the grain count scaled by the
+cube of the size ratio, as ``config/hifi.yaml`` does); with ``--similar`` the micro-parameters
+are scaled with the size (``gspknn.dem.scale_to_radius``), a test of whether a calibration
+carries over to another grain size:
+
+    python benchmarks/bench_shear.py --device cpu --radius 0.015 --similar
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warp as wp  # noqa: E402
 
-from gspknn.dem import MicroParams  # noqa: E402
+from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.dem.shear import ShearSettings, shear_campaign  # noqa: E402
 from gspknn.dem.solver import resolve_device  # noqa: E402
 
@@ -40,12 +47,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--inertial-number", type=float, nargs="+", default=None)
     p.add_argument("--pressures", type=float, nargs="+", default=[25.0, 50.0, 100.0], help="kPa")
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides (JSON)")
+    p.add_argument("--radius", type=float, default=None, help="m, grain radius (same box)")
+    p.add_argument("--similar", action="store_true", help="scale the micro-parameters too")
     args = p.parse_args(argv)
     micro = MICRO.replace(**args.micro)
     wp.config.quiet = True
     wp.init()
     device = resolve_device(args.device)
     base = ShearSettings.quick() if args.preset == "quick" else ShearSettings()
+    if args.radius is not None:
+        ratio = args.radius / base.radius
+        if args.similar:
+            micro = scale_to_radius(micro, base.radius, args.radius)
+        base = dataclasses.replace(
+            base, radius=args.radius, n_particles=round(base.n_particles / ratio**3)
+        )
     print(f"device {device} ({wp.get_device(device).name}); preset {args.preset}; micro {micro}")
     print(f"pressures {args.pressures} kPa")
     print("scale  inertial_no  n_particles  c_kpa   phi_deg  r2      wall_s  per_pressure_s")

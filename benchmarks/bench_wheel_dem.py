@@ -18,7 +18,13 @@ speed. If the resistance then falls to its value at half the speed, it is inerti
 it comes from the rate terms (the dashpots) or the kinematics.
 
 The soil is the default shear table's (c = 12.3 kPa, phi = 44.3 deg for these micro-parameters,
-r = 0.02 m grains); other grain sizes keep the micro-parameters (trends only).
+r = 0.02 m grains); other grain sizes keep the micro-parameters (trends only), or with
+``--similar`` get them scaled with the size (``gspknn.dem.scale_to_radius``: the same
+quasi-static soil in finer grains, at a lower inertial number), a test of the default's
+coarse grains:
+
+    python benchmarks/bench_wheel_dem.py --slips 0.2 --similar \
+        --dem '{"radius": 0.015, "lugs": 20, "lug_height": 0.03}'
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ from scipy.optimize import brentq  # noqa: E402
 from gspknn.cosim import dem_terrain  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
 from gspknn.cosim.terrains import BekkerSoil, WheelGeometry, WheelKinematics, wong_reece  # noqa: E402
-from gspknn.dem import MicroParams  # noqa: E402
+from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
 
 MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
@@ -118,8 +124,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides")
     p.add_argument("--gravity", type=float, default=9.81, help="m/s^2 on the grains")
+    p.add_argument("--similar", action="store_true", help="scale the micro-parameters with r")
     args = p.parse_args(argv)
     micro = MICRO.replace(**args.micro)
+    if args.similar:
+        r0 = DemTerrainSettings().radius
+        micro = scale_to_radius(micro, r0, DemTerrainSettings.from_dict(args.dem).radius)
     # the bed settles under 9.81 either way (a packing without cohesion, about the same);
     # the run's gravity is the module's constant, set here for this process only
     dem_terrain._G = args.gravity

@@ -15,6 +15,7 @@ from gspknn.dem import (
     SimulationUnstable,
     SolverSettings,
     critical_time_step,
+    scale_to_radius,
 )
 from gspknn.dem.packing import bed_height, lattice_particles, open_box, packing_fraction, settle
 
@@ -234,3 +235,25 @@ def test_bad_particles_and_settings_raise() -> None:
         DemSolver(np.zeros((3, 3)), np.full(2, 0.02), 2500.0, MICRO, device="cpu")
     with pytest.raises(ValueError, match="mu"):
         Body("plane", mu=-0.2)
+
+
+def test_similar_grains_keep_damping_and_scale_the_time_step():
+    """scale_to_radius: at k = r_to / r_from the critical step (eq. in the solver's docstring)
+    scales by k exactly (the damping ratios are kept, k_eff ~ k and m ~ k^3), the relative
+    overlap under a stress-scaled force (F ~ sigma r^2) is kept, and k = 1 changes nothing."""
+    from gspknn.dem.solver import particle_masses
+
+    micro = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5e4)
+    for r0, r1 in ((0.02, 0.015), (0.02, 0.04), (0.01, 0.02)):
+        k = r1 / r0
+        fine = scale_to_radius(micro, r0, r1)
+        dt0 = critical_time_step(micro, float(particle_masses(np.array([r0]), 2500.0)[0]))
+        dt1 = critical_time_step(fine, float(particle_masses(np.array([r1]), 2500.0)[0]))
+        assert dt1 / dt0 == pytest.approx(k, rel=1e-12)
+        sigma = 1.0e5
+        assert (sigma * r1**2 / fine.kn) / r1 == pytest.approx((sigma * r0**2 / micro.kn) / r0)
+        assert (fine.mu, fine.mu_r, fine.cohesion) == (micro.mu, micro.mu_r, micro.cohesion)
+    assert scale_to_radius(micro, 0.02, 0.02) == micro
+    for bad in ((0.0, 0.02), (0.02, -1.0), (float("nan"), 0.02)):
+        with pytest.raises(ValueError, match="radius_"):
+            scale_to_radius(micro, *bad)

@@ -4,7 +4,14 @@ Only numpy and warp are imported here (pandas only inside ``ShearResult.to_frame
 engine and its benchmark run without the rest of the project's dependencies.
 """
 
-from .params import CALIBRATION_RANGES, MICRO_NAMES, MICRO_UNITS, MicroParams, ParticleSpec
+from .params import (
+    CALIBRATION_RANGES,
+    MICRO_NAMES,
+    MICRO_UNITS,
+    MicroParams,
+    ParticleSpec,
+    scale_to_radius,
+)
 from .shear import (
     CampaignResult,
     ShearResult,
@@ -47,5 +54,6 @@ __all__ = [
     "mohr_coulomb_fit",
     "resolve_device",
     "run_shear_test",
+    "scale_to_radius",
     "shear_campaign",
 ]

@@ -120,6 +120,25 @@ class MicroParams:
         return MicroParams.from_dict(d)
 
 
+def scale_to_radius(micro: MicroParams, radius_from: float, radius_to: float) -> MicroParams:
+    """The micro-parameters of geometrically similar grains of radius ``radius_to``.
+
+    With every length scaled by k = radius_to / radius_from at the same stresses sigma: the
+    stiffness number kn / (sigma r), so the relative overlap delta / r, is kept by kn, ks ~ k;
+    the damping ratio b / (2 sqrt(k m)) (m ~ r^3) by bn, bs ~ k^2; mu, mu_r and the adhesive
+    pressure sigma_a (a stress) are dimensionless or stresses and stay. The rolling stiffness
+    2.25 kn mu_r^2 R^2 then scales as k^3, as moments do. The quasi-static strength (c, phi)
+    of a sample is then that of the coarser one, up to the sample's grain count; what is not
+    kept is the inertial number I = gamma_dot d / sqrt(sigma / rho) of a given shear rate,
+    which falls with k.
+    """
+    for name, r in (("radius_from", radius_from), ("radius_to", radius_to)):
+        if not (math.isfinite(r) and r > 0.0):
+            raise ValueError(f"{name} must be positive and finite, got {r}")
+    k = radius_to / radius_from
+    return micro.replace(kn=micro.kn * k, ks=micro.ks * k, bn=micro.bn * k * k, bs=micro.bs * k * k)
+
+
 @dataclass(frozen=True)
 class ParticleSpec:
     """Sphere sizes and material density.
