@@ -89,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--substeps", type=int, default=10)
     p.add_argument("--neighbour-list", default="auto", choices=["auto", "full", "half"])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--settle", type=float, default=0.05, help="s simulated before timing (tile seams)"
+    )
     args = p.parse_args(argv)
 
     wp.config.quiet = True
@@ -109,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         s = DemSolver(
             x, r, SPEC.density, MICRO, open_box(side, side, top + 0.05, 0.05), settings, device
         )
-        s.advance(0.05)  # let the tile seams and the cohesion settle in
+        s.advance(args.settle)  # let the tile seams and the cohesion settle in
         steps = args.steps or max(5, min(200, int(2e8 / (n * args.substeps))))
         if not dev.is_cuda:
             steps = args.steps or max(3, min(100, int(2e7 / (n * args.substeps))))
