@@ -50,6 +50,7 @@ from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
 
 MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
+MICRO_RADIUS = 0.02  # m, the grains these micro-parameters were sheared with
 C_KPA, PHI_DEG = 12.3, 44.3
 
 
@@ -128,8 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     micro = MICRO.replace(**args.micro)
     if args.similar:
-        r0 = DemTerrainSettings().radius
-        micro = scale_to_radius(micro, r0, DemTerrainSettings.from_dict(args.dem).radius)
+        grain_radius = DemTerrainSettings.from_dict(args.dem).radius
+        micro = scale_to_radius(micro, MICRO_RADIUS, grain_radius)
     # the bed settles under 9.81 either way (a packing without cohesion, about the same);
     # the run's gravity is the module's constant, set here for this process only
     dem_terrain._G = args.gravity
