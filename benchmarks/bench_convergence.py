@@ -2,19 +2,28 @@
 the default fidelity and at high fidelity, each with the calibration of its own grains (the
 SVM's micro-parameters belong to the grain size the calibration sheared).
 
-Prints one row per terrain (v at both fidelities, status, wall seconds) and the summary the
-issue asks for: the mean |dv| / v over the terrains where both runs give a usable speed and the
-default speed is positive, and the agreement of the 7 speed classes (equal-width over the
-config's ``evaluation.speed_range_kmh``) over all terrains with two usable speeds. Goal: mean
-|dv| / v <= 10 % and class agreement >= 90 %.
+Prints one row per run (v, status, wall seconds) and the summary the issue asks for: the mean
+|dv| / v over the terrains where both runs give a usable speed and the default speed is
+positive, and the agreement of the 7 speed classes (equal-width over the config's
+``evaluation.speed_range_kmh``) over all terrains with two usable speeds. Goal: mean |dv| / v
+<= 10 % and class agreement >= 90 %.
 
     python benchmarks/bench_convergence.py \
         --model results/calibration/svm.joblib --model-hifi hifi/results/calibration/svm.joblib \
         --device cuda:0 --out results/convergence.csv
 
+The hifi calibration is either its own (``--model-hifi``, from shearing the hifi grains) or
+the default one made similar (``--similar-from R0``: the default model's grains of radius R0
+scaled to the hifi radius, ``gspknn.calibration.similar_calibration``), which saves the hifi
+shear campaign at the cost of the size effect ``bench_shear.py --similar`` measures.
+
+The legs can run apart (on different machines, or a slice of the terrains per call: ``--legs``,
+``--start``, ``--n``, ``--jobs`` processes at once), each writing its rows to ``--out``; then
+``--merge a.csv b.csv ...`` pairs the rows by terrain and prints the summary.
+
 The terrains default to the 20 of the validation design ``val_20`` (run ``snakemake -j2
-samples`` first); ``--n`` takes the first n. Each fidelity's ``cosim`` section is the config's
-with ``terrain: dem`` and its ``dem`` overrides (``--dem`` / ``--dem-hifi``, JSON).
+samples`` first). Each fidelity's ``cosim`` section is the config's with ``terrain: dem`` and
+its ``dem`` overrides (``--dem`` / ``--dem-hifi``, JSON), and ``--settings`` over its protocol.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -32,84 +42,126 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 
-from gspknn.calibration import load_calibration  # noqa: E402
+from gspknn.calibration import load_calibration, similar_calibration  # noqa: E402
 from gspknn.config import validate_config  # noqa: E402
+from gspknn.cosim.dem_terrain import DemTerrainSettings  # noqa: E402
 from gspknn.cosim.stage import USABLE, cosimulate  # noqa: E402
 from gspknn.evaluation.metrics import class_edges, speed_classes  # noqa: E402
 
+KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "particles", "micro_kn")
 
-def _run(row: pd.Series, params: dict, cal: object) -> dict:
+
+def _run(task: tuple) -> dict:
+    leg, terrain, params, model, similar_from = task
+    cal = load_calibration(model)
+    if similar_from is not None:
+        radius = DemTerrainSettings.from_dict(params["dem"]).radius
+        cal = similar_calibration(cal, similar_from, radius)
     t0 = time.perf_counter()
-    rec, _ = cosimulate(row.c_kpa, row.phi_deg, row.slope_deg, params, calibration=cal)
-    wall = time.perf_counter() - t0
-    return {"v_kmh": rec["v_kmh"], "status": rec["status"], "reason": rec["reason"], "wall_s": wall}
+    rec, _ = cosimulate(
+        terrain["c_kpa"], terrain["phi_deg"], terrain["slope_deg"], params, calibration=cal
+    )
+    out = {**terrain, "leg": leg, **{k: rec.get(k) for k in KEEP}}
+    out["wall_s"] = time.perf_counter() - t0
+    out["device"] = rec.get("device")
+    return out
+
+
+def summary(df: pd.DataFrame, ev: dict) -> str:
+    """The paired legs' figures: usable pairs, mean |dv| / v, class agreement, wall s."""
+    df = df.drop_duplicates(["terrain_id", "leg"], keep="last")  # a rerun replaces a run
+    status = df.pivot(index="terrain_id", columns="leg", values="status")
+    if not {"default", "hifi"} <= set(status.columns):
+        return f"only the legs {sorted(status.columns)}: nothing to pair"
+    v = df.pivot(index="terrain_id", columns="leg", values="v_kmh")
+    wall = df.pivot(index="terrain_id", columns="leg", values="wall_s")
+    both = status["default"].isin(USABLE) & status["hifi"].isin(USABLE)
+    pos = both & (v["default"] > 0)
+    rel = ((v["hifi"] - v["default"]).abs() / v["default"])[pos]
+    edges = class_edges(*ev["speed_range_kmh"], ev["p_classes"])
+    agree = speed_classes(v.loc[both, "default"], edges) == speed_classes(
+        v.loc[both, "hifi"], edges
+    )
+    same = (status["default"] == status["hifi"]).mean()
+    return (
+        f"{len(status)} terrains, usable pairs {int(both.sum())} ({int(pos.sum())} with v > 0"
+        f" by default); same status {same:.2f}; mean |dv|/v"
+        f" {rel.mean() if len(rel) else float('nan'):.3f} (goal <= 0.10);"
+        f" {ev['p_classes']}-class agreement {agree.mean() if len(agree) else float('nan'):.3f}"
+        f" (goal >= 0.90); wall s per run (median): default"
+        f" {wall['default'].median():.1f}, hifi {wall['hifi'].median():.1f}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--terrains", type=Path, default=Path("results/samples/val_20.parquet"))
-    p.add_argument("--n", type=int, default=20, help="the first n terrains")
+    p.add_argument("--start", type=int, default=0, help="the first terrain's row")
+    p.add_argument("--n", type=int, default=20, help="terrains from --start on")
     p.add_argument("--config", type=Path, default=Path("config/config.yaml"))
-    p.add_argument("--model", type=Path, required=True, help="calibration of the default grains")
-    p.add_argument("--model-hifi", type=Path, required=True, help="calibration of the hifi grains")
+    p.add_argument("--model", type=Path, help="calibration of the default grains")
+    p.add_argument("--model-hifi", type=Path, help="calibration of the hifi grains")
+    p.add_argument(
+        "--similar-from",
+        type=float,
+        default=None,
+        help="m: the hifi calibration is --model made similar from grains of this radius",
+    )
+    p.add_argument("--legs", nargs="+", choices=("default", "hifi"), default=["default", "hifi"])
     p.add_argument("--dem", type=json.loads, default={}, help="default cosim.dem overrides")
     p.add_argument("--dem-hifi", type=json.loads, default={"radius": 0.015})
     p.add_argument("--settings", type=json.loads, default={}, help="cosim.settings overrides")
     p.add_argument("--device", default="auto")
-    p.add_argument("--out", type=Path, default=None, help="CSV of the paired runs")
+    p.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
+    p.add_argument("--out", type=Path, default=None, help="CSV of the runs")
+    p.add_argument("--merge", type=Path, nargs="+", help="summarise these CSVs of runs instead")
     args = p.parse_args(argv)
 
     cfg = validate_config(yaml.safe_load(args.config.read_text()))
+    if args.merge:
+        df = pd.concat([pd.read_csv(f) for f in args.merge], ignore_index=True)
+        print(summary(df, cfg["evaluation"]))
+        return 0
     cosim = cfg["cosim"]
-    settings = {**cosim.get("settings", {}), **args.settings}
-    base = {**cosim, "terrain": "dem", "settings": settings}
+    base = {**cosim, "terrain": "dem", "settings": {**cosim.get("settings", {}), **args.settings}}
+    if args.model is None:
+        p.error("--model is required")
+    if "hifi" in args.legs and (args.model_hifi is None) == (args.similar_from is None):
+        p.error("the hifi leg needs either --model-hifi or --similar-from")
     fidelity = {
-        "default": ({**base, "dem": {**args.dem, "device": args.device}}, args.model),
-        "hifi": ({**base, "dem": {**args.dem_hifi, "device": args.device}}, args.model_hifi),
+        "default": ({**base, "dem": {**args.dem, "device": args.device}}, args.model, None),
+        "hifi": (
+            {**base, "dem": {**args.dem_hifi, "device": args.device}},
+            args.model_hifi or args.model,
+            args.similar_from,
+        ),
     }
-    models = {k: load_calibration(path) for k, (_, path) in fidelity.items()}
-    terrains = pd.read_parquet(args.terrains).head(args.n)
-    print(f"{len(terrains)} terrains from {args.terrains}; device {args.device}")
-    print(" c_kpa phi_deg slope | default v_kmh status wall_s | hifi v_kmh status wall_s")
-    rows = []
-    for row in terrains.itertuples(index=False):
-        out = {"terrain_id": row.terrain_id, "c_kpa": row.c_kpa, "phi_deg": row.phi_deg}
-        out["slope_deg"] = row.slope_deg
-        for name, (params, _) in fidelity.items():
-            r = _run(row, params, models[name])
-            out |= {f"{k}_{name}": v for k, v in r.items()}
-        rows.append(out)
-        print(
-            f"{row.c_kpa:6.2f} {row.phi_deg:7.2f} {row.slope_deg:5.1f} |"
-            f" {out['v_kmh_default']:13.2f} {out['status_default']:>11}"
-            f" {out['wall_s_default']:6.1f}"
-            f" | {out['v_kmh_hifi']:10.2f} {out['status_hifi']:>11} {out['wall_s_hifi']:6.1f}",
-            flush=True,
-        )
-        for name in fidelity:
-            if out[f"status_{name}"] not in USABLE:
-                print(f"    {name}: {out[f'status_{name}']}: {out[f'reason_{name}']}", flush=True)
-    df = pd.DataFrame(rows)
-    if args.out:
-        df.to_csv(args.out, index=False, float_format="%.5g")
-    both = df["status_default"].isin(USABLE) & df["status_hifi"].isin(USABLE)
-    pos = both & (df["v_kmh_default"] > 0)
-    rel = (df.loc[pos, "v_kmh_hifi"] - df.loc[pos, "v_kmh_default"]).abs() / df.loc[
-        pos, "v_kmh_default"
-    ]
-    ev = cfg["evaluation"]
-    edges = class_edges(*ev["speed_range_kmh"], ev["p_classes"])
-    agree = speed_classes(df.loc[both, "v_kmh_default"], edges) == speed_classes(
-        df.loc[both, "v_kmh_hifi"], edges
-    )
+    cols = ["terrain_id", "c_kpa", "phi_deg", "slope_deg"]
+    terrains = pd.read_parquet(args.terrains)[cols].iloc[args.start : args.start + args.n]
+    tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
     print(
-        f"usable pairs {int(both.sum())} of {len(df)} ({int(pos.sum())} with v > 0 by default);"
-        f" mean |dv|/v {rel.mean() if len(rel) else float('nan'):.3f} (goal <= 0.10);"
-        f" {ev['p_classes']}-class agreement {agree.mean() if len(agree) else float('nan'):.3f}"
-        f" (goal >= 0.90); wall s per run: default {df['wall_s_default'].median():.1f},"
-        f" hifi {df['wall_s_hifi'].median():.1f} (median)"
+        f"{len(terrains)} terrains from {args.terrains} (rows {args.start}-"
+        f"{args.start + len(terrains) - 1}); legs {args.legs}; device {args.device};"
+        f" {args.jobs} at once",
+        flush=True,
     )
-    return 0 if len(df) else 1
+    print("  leg     c_kpa phi_deg slope |  v_kmh      status wall_s slip sinkage_mm", flush=True)
+    rows = []
+    with ProcessPoolExecutor(args.jobs) as pool:
+        for out in pool.map(_run, tasks):
+            rows.append(out)
+            print(
+                f"  {out['leg']:7} {out['c_kpa']:5.2f} {out['phi_deg']:7.2f}"
+                f" {out['slope_deg']:5.1f} | {out['v_kmh']:6.2f} {out['status']:>11}"
+                f" {out['wall_s']:6.1f} {out['mean_slip']:.2f} {1e3 * out['sinkage']:6.1f}",
+                flush=True,
+            )
+            if out["status"] not in USABLE:
+                print(f"    {out['reason']}", flush=True)
+            if args.out:  # after every run: a call cut short keeps what it finished
+                pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
+    print(summary(pd.DataFrame(rows), cfg["evaluation"]))
+    return 0 if rows else 1
 
 
 if __name__ == "__main__":

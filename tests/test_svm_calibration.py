@@ -16,6 +16,7 @@ from gspknn.calibration.svm import (
     normalised_mae,
     predict_micro,
     save_calibration,
+    similar_calibration,
 )
 
 
@@ -113,6 +114,32 @@ def test_log_columns_and_save_load_round_trip(tmp_path, data):
     joblib.dump({"not": "a calibration"}, bogus)
     with pytest.raises(ValueError, match="SVMCalibration"):
         load_calibration(bogus)
+
+
+def test_similar_calibration_scales_by_the_similarity_law(tmp_path, data):
+    """kn, ks scale with r and bn, bs with r^2 (scale_to_radius's law, exactly), mu, mu_r and
+    the adhesion stay; the similarity survives save/load, and a calibration saved before the
+    field existed predicts as before."""
+    from gspknn.dem import MicroParams, scale_to_radius
+    from gspknn.dem.params import MICRO_NAMES
+
+    (x, y), (xt, _) = data
+    seven = np.column_stack([y[:, :4], y[:, 4], 0.1 + 0.5 * y[:, 4], 1e3 * x[:, :1]])
+    plain = fit_calibration(x, seven, 0, n_iter=3, log_columns=(0, 1))
+    fine = similar_calibration(plain, 0.02, 0.015)
+    a, b = predict_micro(plain, xt[:, 0], xt[:, 1]), predict_micro(fine, xt[:, 0], xt[:, 1])
+    factor = np.array([0.75, 0.75, 0.5625, 0.5625, 1.0, 1.0, 1.0])
+    np.testing.assert_allclose(b, a * factor, rtol=1e-12)
+    row = MicroParams.from_dict(dict(zip(MICRO_NAMES, a[0].tolist(), strict=True)))
+    np.testing.assert_allclose(b[0], scale_to_radius(row, 0.02, 0.015).to_array(), rtol=1e-12)
+    again = load_calibration(save_calibration(fine, tmp_path / "fine.joblib"))
+    np.testing.assert_array_equal(predict_micro(again, xt[:, 0], xt[:, 1]), b)
+    del again.__dict__["similarity"]  # as unpickled from a file written before the field
+    np.testing.assert_array_equal(predict_micro(again, xt[:, 0], xt[:, 1]), a)
+    with pytest.raises(ValueError, match="radius_to must be positive"):
+        similar_calibration(plain, 0.02, 0.0)
+    with pytest.raises(ValueError, match="5 outputs"):
+        similar_calibration(fit_calibration(x, y, 0, n_iter=2), 0.02, 0.015)
 
 
 def test_same_seed_same_fit(data):

@@ -7,6 +7,7 @@ from gspknn.calibration.svm import (
     normalised_mae,
     predict_micro,
     save_calibration,
+    similar_calibration,
 )
 
 __all__ = [
@@ -16,4 +17,5 @@ __all__ = [
     "normalised_mae",
     "predict_micro",
     "save_calibration",
+    "similar_calibration",
 ]

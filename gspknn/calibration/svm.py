@@ -187,7 +187,9 @@ class SVMCalibration:
     ``log_columns`` lists the micro-parameter columns that were log10-transformed before
     normalisation (for stiffness-like parameters sampled over decades). ``query_correction``,
     when set, shifts each normalised query (c, phi) before the SVRs see it
-    (:func:`with_query_correction`).
+    (:func:`with_query_correction`). ``similarity``, when set to (r_from, r_to), rescales the
+    predictions from the grains the shear sets were run with to similar grains
+    (:func:`similar_calibration`).
     """
 
     x_scaler: MinMaxScaler
@@ -197,6 +199,7 @@ class SVMCalibration:
     best_params: list[dict] = field(default_factory=list)
     cv_nmae: list[float] = field(default_factory=list)
     query_correction: GaussianProcessRegressor | None = None
+    similarity: tuple[float, float] | None = None
 
     @property
     def n_outputs(self) -> int:
@@ -304,6 +307,29 @@ def with_query_correction(cal: SVMCalibration, targets, offsets) -> SVMCalibrati
     return replace(cal, query_correction=gp)
 
 
+def similar_calibration(
+    cal: SVMCalibration, radius_from: float, radius_to: float
+) -> SVMCalibration:
+    """The calibration for geometrically similar grains: its micro-parameters, fitted on shear
+    samples of grains of radius ``radius_from`` (m), scaled to grains of ``radius_to`` by
+    ``gspknn.dem.scale_to_radius``'s law (kn, ks ~ r; bn, bs ~ r^2; the rest kept).
+
+    A stand-in for shearing the finer grains themselves: it keeps (c, phi) up to the size
+    effect of a sample of more grains (``benchmarks/bench_shear.py --radius R --similar``
+    measures it). The columns must be the DEM's ``MICRO_NAMES``, as the campaign fits them.
+    Replaces any similarity ``cal`` had.
+    """
+    from gspknn.dem.params import MICRO_NAMES, similarity_factors
+
+    if cal.n_outputs != len(MICRO_NAMES):
+        raise ValueError(
+            f"similar_calibration: the calibration has {cal.n_outputs} outputs,"
+            f" not the {len(MICRO_NAMES)} micro-parameters {MICRO_NAMES}"
+        )
+    similarity_factors(radius_from, radius_to)  # validates the radii
+    return replace(cal, similarity=(float(radius_from), float(radius_to)))
+
+
 def _predict_normalised(cal: SVMCalibration, macro: np.ndarray, clip: bool) -> np.ndarray:
     check_is_fitted(cal.model)
     xn = cal.x_scaler.transform(macro)
@@ -330,6 +356,12 @@ def predict_micro(cal: SVMCalibration, c_kpa, phi_deg, *, clip: bool = True) -> 
     out = cal.y_scaler.inverse_transform(_predict_normalised(cal, macro, clip))
     for j in cal.log_columns:
         out[:, j] = 10.0 ** out[:, j]
+    similarity = getattr(cal, "similarity", None)  # absent from calibrations saved before it
+    if similarity is not None:
+        from gspknn.dem.params import MICRO_NAMES, similarity_factors
+
+        for name, factor in similarity_factors(*similarity).items():
+            out[:, MICRO_NAMES.index(name)] *= factor
     return out
 
 

@@ -120,6 +120,20 @@ class MicroParams:
         return MicroParams.from_dict(d)
 
 
+#: Exponent e of the similarity law x_to = x_from (r_to / r_from)^e (:func:`scale_to_radius`).
+SIMILARITY_EXPONENTS: dict[str, int] = {"kn": 1, "ks": 1, "bn": 2, "bs": 2}
+
+
+def similarity_factors(radius_from: float, radius_to: float) -> dict[str, float]:
+    """The factors (r_to / r_from)^e of the micro-parameters that change between similar
+    grains (:data:`SIMILARITY_EXPONENTS`); the others are kept."""
+    for name, r in (("radius_from", radius_from), ("radius_to", radius_to)):
+        if not (math.isfinite(r) and r > 0.0):
+            raise ValueError(f"{name} must be positive and finite, got {r}")
+    k = radius_to / radius_from
+    return {name: k**e for name, e in SIMILARITY_EXPONENTS.items()}
+
+
 def scale_to_radius(micro: MicroParams, radius_from: float, radius_to: float) -> MicroParams:
     """The micro-parameters of geometrically similar grains of radius ``radius_to``.
 
@@ -132,11 +146,8 @@ def scale_to_radius(micro: MicroParams, radius_from: float, radius_to: float) ->
     kept is the inertial number I = gamma_dot d / sqrt(sigma / rho) of a given shear rate,
     which falls with k.
     """
-    for name, r in (("radius_from", radius_from), ("radius_to", radius_to)):
-        if not (math.isfinite(r) and r > 0.0):
-            raise ValueError(f"{name} must be positive and finite, got {r}")
-    k = radius_to / radius_from
-    return micro.replace(kn=micro.kn * k, ks=micro.ks * k, bn=micro.bn * k * k, bs=micro.bs * k * k)
+    f = similarity_factors(radius_from, radius_to)
+    return micro.replace(**{name: getattr(micro, name) * x for name, x in f.items()})
 
 
 @dataclass(frozen=True)
