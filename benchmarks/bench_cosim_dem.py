@@ -10,13 +10,20 @@ default: the vehicle continues its Bekker-Wong steady state, ``DemTerrainSetting
 
     python benchmarks/bench_cosim_dem.py --device cuda:0 --t-max 2
     python benchmarks/bench_cosim_dem.py --device cpu --t-max 0.5
+
+``--profile N`` runs the co-simulation under cProfile and prints its N most expensive functions
+by own time: on CUDA the kernels run asynchronously, so the host's share of an exchange step
+(vehicle, coupling glue, launches) shows apart from the waits for the device (in the
+read-backs, ``numpy``).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
 import os
+import pstats
 import sys
 import time
 from pathlib import Path
@@ -40,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--t-max", type=float, default=1.0, help="simulated seconds")
     p.add_argument("--slope", type=float, default=0.0)
     p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
+    p.add_argument("--profile", type=int, default=0, help="print the N top functions (cProfile)")
     args = p.parse_args(argv)
 
     veh = HMMWVParams()
@@ -48,9 +56,15 @@ def main(argv: list[str] | None = None) -> int:
     terr = DemTerrain(
         WheelGeometry(veh.tire_radius, veh.tire_width), MICRO, args.slope, dem, dt=st.dt
     )
+    prof = cProfile.Profile() if args.profile else None
     t0 = time.perf_counter()
+    if prof is not None:
+        prof.enable()
     rec = simulate(args.slope, terr, veh, st, terrain_kind="dem")
     wall = time.perf_counter() - t0
+    if prof is not None:
+        prof.disable()
+        pstats.Stats(prof).sort_stats("tottime").print_stats(args.profile)
     build = terr.stats.settle_wall_s
     stepping = wall - build
     s = terr.stats

@@ -16,6 +16,10 @@ are scaled with the size (``gspknn.dem.scale_to_radius``), a test of whether a c
 carries over to another grain size:
 
     python benchmarks/bench_shear.py --device cpu --radius 0.015 --similar
+
+``--model svm.joblib --soil C:PHI`` takes the micro-parameters the calibration gives for the
+soil (c kPa, phi deg) instead of the fixed set (``--micro`` still overrides): with ``--radius
+--similar``, the check of ``gspknn.calibration.similar_calibration`` at that soil.
 """
 
 from __future__ import annotations
@@ -49,8 +53,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides (JSON)")
     p.add_argument("--radius", type=float, default=None, help="m, grain radius (same box)")
     p.add_argument("--similar", action="store_true", help="scale the micro-parameters too")
+    p.add_argument("--model", type=Path, default=None, help="calibration (joblib) for --soil")
+    p.add_argument("--soil", default=None, help="C:PHI, kPa:deg, the soil --model is asked for")
     args = p.parse_args(argv)
-    micro = MICRO.replace(**args.micro)
+    micro = MICRO
+    if (args.model is None) != (args.soil is None):
+        p.error("--model and --soil go together")
+    if args.model is not None:
+        from gspknn.calibration import load_calibration, predict_micro
+
+        c, phi = (float(v) for v in args.soil.split(":"))
+        micro = MicroParams.from_array(predict_micro(load_calibration(args.model), c, phi)[0])
+        print(f"soil c {c} kPa, phi {phi} deg from {args.model}")
+    micro = micro.replace(**args.micro)
     wp.config.quiet = True
     wp.init()
     device = resolve_device(args.device)

@@ -17,6 +17,12 @@ from gspknn.config import validate_config
 REPO = Path(__file__).resolve().parents[1]
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The workflow tests first: under pytest-xdist (one file per worker) the longest file then
+    runs beside all the others instead of after them."""
+    items.sort(key=lambda item: item.path.name != "test_workflow.py")
+
+
 def deep_update(base: dict, over: dict) -> dict:
     """Snakemake's merge of --configfile over configfile: recursive dict update."""
     out = copy.deepcopy(base)

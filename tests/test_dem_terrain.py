@@ -253,3 +253,21 @@ def test_a_blown_up_terrain_is_a_failed_run_without_a_speed() -> None:
     assert rec.status == "failed"
     assert "60 m/s" in rec.reason
     assert math.isnan(rec.v_max)
+
+
+def test_quaternion_from_matrix_matches_scipy_and_half_turns() -> None:
+    """The wheels' quaternions (scalar Shepperd code): the rotation scipy gives, with w >= 0,
+    for random rotations and the half turns where the trace is -1."""
+    from scipy.spatial.transform import Rotation
+
+    from gspknn.cosim.dem_terrain import _quat_from_matrix
+
+    half = np.pi * np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [0.6, 0.8, 0], [0, 0, 0]])
+    rot = Rotation.concatenate([Rotation.random(500, random_state=3), Rotation.from_rotvec(half)])
+    q = _quat_from_matrix(rot.as_matrix())
+    assert np.all(q[:, 3] >= 0.0)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-14)
+    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rot.as_matrix(), atol=1e-12)
+    ref = rot.as_quat()
+    same = np.minimum(np.abs(q - ref).max(axis=1), np.abs(q + ref).max(axis=1))
+    assert same.max() < 1e-12

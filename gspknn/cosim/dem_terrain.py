@@ -144,10 +144,34 @@ class DemTerrainSettings:
 
 
 def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotation matrices -> (n, 4) quaternions (x, y, z, w)."""
-    from scipy.spatial.transform import Rotation
+    """(n, 3, 3) rotation matrices -> (n, 4) unit quaternions (x, y, z, w), w >= 0.
 
-    return Rotation.from_matrix(rot).as_quat()
+    Shepperd's method: of 4 w^2 = 1 + tr R and 4 x_i^2 = 1 + 2 R_ii - tr R, the largest gives
+    a well-conditioned component, the off-diagonal sums and differences the other three. Scalar
+    code for the few wheels of an exchange step, where it is faster than scipy's Rotation or
+    vectorised numpy.
+    """
+    m = np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
+    out = np.empty((len(m), 4))
+    for k, r in enumerate(m.tolist()):
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+        tr = r00 + r11 + r22
+        if tr >= max(r00, r11, r22):
+            s = 2.0 * math.sqrt(1.0 + tr)
+            q = ((r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s)
+        elif r00 >= r11 and r00 >= r22:
+            s = 2.0 * math.sqrt(1.0 + 2.0 * r00 - tr)
+            q = (0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s)
+        elif r11 >= r22:
+            s = 2.0 * math.sqrt(1.0 + 2.0 * r11 - tr)
+            q = ((r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s)
+        else:
+            s = 2.0 * math.sqrt(1.0 + 2.0 * r22 - tr)
+            q = ((r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s)
+        sign = -1.0 if q[3] < 0.0 else 1.0
+        norm = sign / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        out[k] = (q[0] * norm, q[1] * norm, q[2] * norm, q[3] * norm)
+    return out
 
 
 @dataclass
