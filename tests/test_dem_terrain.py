@@ -15,6 +15,7 @@ from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings
 from gspknn.cosim.run import simulate
 from gspknn.cosim.terrains import (
     BekkerSoil,
+    RolledBack,
     WheelGeometry,
     WheelKinematics,
     WheelWrench,
@@ -253,6 +254,36 @@ def test_a_blown_up_terrain_is_a_failed_run_without_a_speed() -> None:
     assert rec.status == "failed"
     assert "60 m/s" in rec.reason
     assert math.isnan(rec.v_max)
+
+
+class _SlidingBack(_Exploding):
+    """A terrain that loses the vehicle off its rear after a few steps."""
+
+    def step(self, dt: float) -> None:
+        self.n += 1
+        if self.n > 5:
+            raise RolledBack("wheel 0 slid back off the rear of its soil patch")
+
+
+def test_a_vehicle_sliding_off_the_rear_is_immobilised_at_once() -> None:
+    rec = simulate(20.0, _SlidingBack(), settings=CosimSettings(t_max=1.0))
+    assert rec.status == "immobilised" and rec.v_max == 0.0
+    assert rec.reason.startswith("rolled back: wheel 0")
+    assert rec.sim_time < 0.1  # before t_min: no steady-state window needed
+
+
+def test_wheel_rolling_back_past_the_rear_wall_raises_rolled_back() -> None:
+    """The patch only moves forward: a wheel whose centre passes its rear wall (SMALL puts it
+    0.3 m in front of it) has no soil under it, and the terrain says so, instead of letting the
+    wheel fall through."""
+    t = DemTerrain(GEOM, MICRO, 25.0, SMALL, dt=3e-3, n_wheels=1, seed=2)
+    x, z, v = 0.0, GEOM.radius - 0.01, -2.0
+    with pytest.raises(RolledBack, match=r"slid back off the rear .* on the 25 deg slope"):
+        for _ in range(200):  # 1.2 m at most: the wall is 0.3 m behind
+            t.contact(_kin(x, z, v, 0.0, 0.0))
+            t.step(3e-3)
+            x += v * 3e-3
+    assert -0.32 < x < -0.29  # raised at the first exchange step past the wall
 
 
 def test_quaternion_from_matrix_matches_scipy_and_half_turns() -> None:

@@ -25,6 +25,7 @@ _TERRAINS = (
     "BekkerWongTerrain",
     "RigidParams",
     "RigidTerrain",
+    "RolledBack",
     "Terrain",
     "WheelGeometry",
     "WheelKinematics",

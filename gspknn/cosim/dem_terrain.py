@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from gspknn.cosim.terrains import (
+    RolledBack,
     WheelGeometry,
     WheelKinematics,
     WheelWrench,
@@ -514,6 +515,12 @@ class DemTerrain:
         self._exchanges += 1
         self._check_sideways(w)
         wheel_xs = w.position[self._on_patch, 0] - self._offsets()[:, 0]  # in the patch frames
+        if (wheel_xs < 0.0).any():  # a patch only moves forward: behind it there is no soil
+            k = int(np.argmin(wheel_xs))
+            raise RolledBack(
+                f"wheel {self._on_patch[k]} slid back off the rear of its soil patch"
+                f" ({-wheel_xs[k]:.2f} m behind it) on the {self.slope_deg:g} deg slope"
+            )
         shifting = bool((wheel_xs > L - st.lead).any())
         if not shifting and self._exchanges % self._scan_every:
             return

@@ -8,8 +8,10 @@ speed over that window.
 A vehicle that is not gaining speed while its mean speed is below ``immobile_speed`` (or its
 mean slip above ``immobile_slip``) is immobilised and records v_max = 0 with the reason. A run
 reaching ``t_max`` without steady state records status ``timeout`` and v_max = NaN; a
-non-finite state or a tipped chassis records ``failed`` and v_max = NaN. No other value is
-ever substituted.
+non-finite state or a tipped chassis records ``failed`` and v_max = NaN. A vehicle that slides
+back off a terrain of finite extent (``RolledBack``: the DEM patches only move forward) cannot
+hold its position on the slope and is immobilised at once, with that reason. No other value
+is ever substituted.
 
 Warm start (``CosimSettings.initial_speed`` > 0): the vehicle starts rolling without slip at
 that speed at full throttle, in a given (or the shift logic's) gear and lock-up state. The DEM
@@ -42,6 +44,7 @@ if TYPE_CHECKING:  # pandas only for the optional trajectory (the GPU machine la
 
 from gspknn.cosim.terrains import (
     RigidParams,
+    RolledBack,
     Terrain,
     WheelGeometry,
     WheelKinematics,
@@ -245,6 +248,9 @@ def simulate(
             pos, rot, lin, ang, rc = wheel_states(vm, q, v)
             try:
                 wrench = terrain.contact(WheelKinematics(pos, rot, lin, ang))
+            except RolledBack as exc:
+                status, reason = "immobilised", f"rolled back: {exc}"
+                break
             except failures as exc:  # a terrain that blew up: a failed run, never a number
                 status, reason = "failed", f"terrain: {exc}"
                 break
@@ -271,6 +277,9 @@ def simulate(
             q, v, _ = step_dynamics(vm, data, q, v, tau, fext, dt)
             try:
                 terrain.step(dt)
+            except RolledBack as exc:
+                status, reason = "immobilised", f"rolled back: {exc}"
+                break
             except failures as exc:
                 status, reason = "failed", f"terrain: {exc}"
                 break

@@ -71,6 +71,12 @@ class WheelWrench:
     slip: np.ndarray
 
 
+class RolledBack(Exception):
+    """A terrain of finite extent (the DEM patches) has lost the vehicle off its rear: the
+    vehicle slid back down the slope under full throttle, so it cannot hold its position, let
+    alone climb. The protocol records it as immobilised (v_max = 0) with this reason."""
+
+
 @runtime_checkable
 class Terrain(Protocol):
     """The co-simulation's terrain contract (see the module docstring)."""
