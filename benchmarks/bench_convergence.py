@@ -73,8 +73,11 @@ def summary(df: pd.DataFrame, ev: dict) -> str:
     status = df.pivot(index="terrain_id", columns="leg", values="status")
     if not {"default", "hifi"} <= set(status.columns):
         return f"only the legs {sorted(status.columns)}: nothing to pair"
-    v = df.pivot(index="terrain_id", columns="leg", values="v_kmh")
-    wall = df.pivot(index="terrain_id", columns="leg", values="wall_s")
+    ran = status[["default", "hifi"]].notna().all(axis=1)  # terrains with both legs run
+    status = status[ran]
+    v = df.pivot(index="terrain_id", columns="leg", values="v_kmh")[ran]
+    wall = df.pivot(index="terrain_id", columns="leg", values="wall_s")[ran]
+    failed = {leg: int((~status[leg].isin(USABLE)).sum()) for leg in ("default", "hifi")}
     both = status["default"].isin(USABLE) & status["hifi"].isin(USABLE)
     pos = both & (v["default"] > 0)
     rel = ((v["hifi"] - v["default"]).abs() / v["default"])[pos]
@@ -84,7 +87,8 @@ def summary(df: pd.DataFrame, ev: dict) -> str:
     )
     same = (status["default"] == status["hifi"]).mean()
     return (
-        f"{len(status)} terrains, usable pairs {int(both.sum())} ({int(pos.sum())} with v > 0"
+        f"{len(status)} terrains run at both fidelities (not usable: {failed['default']} default,"
+        f" {failed['hifi']} hifi); usable pairs {int(both.sum())} ({int(pos.sum())} with v > 0"
         f" by default); same status {same:.2f}; mean |dv|/v"
         f" {rel.mean() if len(rel) else float('nan'):.3f} (goal <= 0.10);"
         f" {ev['p_classes']}-class agreement {agree.mean() if len(agree) else float('nan'):.3f}"
