@@ -17,7 +17,7 @@ Prints one row per terrain and whether v falls with slope (each soil) and rises 
 weaker soil to the stronger (each slope). The calibration's grains should be the run's: with
 another ``radius`` the micro-parameters are used as they are (a trend, not a calibrated soil),
 or, with ``--similar-from R0``, scaled from the calibration's grains of radius R0 to the run's
-(``gspknn.dem.scale_to_radius``; the worker wraps ``predict_micro``): the same soil in finer
+(``gspknn.calibration.similar_calibration``): the same soil in finer
 grains, to within the size effect that ``bench_shear.py --radius R --similar`` measures.
 
     python benchmarks/bench_dem_trend.py --model results/calibration/svm.joblib --device cuda:0 \
@@ -38,36 +38,25 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 DEM: dict = {}
 SETTINGS = {"t_max": 6.0, "t_min": 3.0, "steady_window": 1.5}
 
 
-def _similar(predict, r_from: float, r_to: float):
-    """``predict_micro`` with its micro-parameters scaled from grains of r_from to r_to."""
-    from gspknn.dem import MicroParams, scale_to_radius
-
-    def scaled(cal, c_kpa, phi_deg):
-        rows = [MicroParams.from_array(v) for v in predict(cal, c_kpa, phi_deg)]
-        return np.array([scale_to_radius(m, r_from, r_to).to_array() for m in rows])
-
-    return scaled
-
-
 def _one(args: tuple) -> dict:
     c, phi, slope, params, model, similar_from = args
-    from gspknn.calibration import load_calibration, svm
+    from gspknn.calibration import load_calibration, similar_calibration
     from gspknn.cosim.dem_terrain import DemTerrainSettings
     from gspknn.cosim.stage import cosimulate
 
+    cal = load_calibration(model)
     if similar_from is not None:
         radius = DemTerrainSettings.from_dict(params["dem"]).radius
-        svm.predict_micro = _similar(svm.predict_micro, similar_from, radius)
+        cal = similar_calibration(cal, similar_from, radius)
 
     t0 = time.perf_counter()
-    rec, _ = cosimulate(c, phi, slope, params, calibration=load_calibration(model))
+    rec, _ = cosimulate(c, phi, slope, params, calibration=cal)
     keep = ("status", "v_max", "v_kmh", "mean_slip", "sinkage", "sim_time", "wall_time", "micro_kn")
     out = {"c_kpa": c, "phi_deg": phi, "slope_deg": slope}
     out.update({k: rec.get(k) for k in keep})
