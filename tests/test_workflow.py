@@ -57,7 +57,8 @@ def quick_campaign(tmp_path_factory) -> tuple[Path, object, dict]:
     what the determinism test compares, read right after the run, since the end-to-end test
     goes on to change the config in the same directory)."""
     wd = copy_workflow(tmp_path_factory.mktemp("quick_campaign"))
-    res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml")
+    # about 3 min on an idle 2-core machine; pytest-xdist runs the other test files beside it
+    res = run_snakemake(wd, "-j2", "--configfile", "config/quick.yaml", timeout=1500)
     results = wd / "results"
     snapshot: dict = {}
     if res.returncode == 0:
