@@ -73,7 +73,7 @@ def time_steps(s: DemSolver, steps: int, rebuild: bool) -> tuple[float, float]:
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         if rebuild:
-            s._need_rebuild = True
+            s.request_rebuild()
         s.step(1)
     wp.synchronize_device(s.device)
     k = steps * s.substeps

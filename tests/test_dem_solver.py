@@ -257,3 +257,56 @@ def test_similar_grains_keep_damping_and_scale_the_time_step():
     for bad in ((0.0, 0.02), (0.02, -1.0), (float("nan"), 0.02)):
         with pytest.raises(ValueError, match="radius_"):
             scale_to_radius(micro, *bad)
+
+
+def test_reading_the_guard_back_less_often_changes_nothing() -> None:
+    """The rebuilds are scheduled on the device after every step, so a run read back every 7
+    steps takes the same rebuilds at the same steps as one read back after every step."""
+    runs = []
+    for every in (1, 7):
+        s = bed(300, 0.24, seed=5, settings=SolverSettings(substeps=30, check_interval=every))
+        s.step(61)  # 8 intervals of 7 and a remainder of 5
+        runs.append((s.positions(), s.velocities(), s.n_rebuilds, s.n_steps))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2:] == runs[1][2:] and runs[0][3] == 61
+    assert runs[0][2] > 2  # the falling grains needed rebuilds along the way
+
+
+def test_a_body_jump_schedules_a_rebuild_before_the_next_step() -> None:
+    """A wall moved by ``set_body_states`` onto a resting grain is in its neighbour list at the
+    very next step: the grain is pushed away at once."""
+    x = np.array([[0.0, 0.0, 0.0]])
+    r = np.array([0.02])
+    wall = Body("box", (0.5, 0.0, 0.0), (0.01, 0.2, 0.2))
+    s = DemSolver(x, r, 2500.0, MICRO, [wall], SolverSettings(gravity=(0, 0, 0)), "cpu")
+    s.step(1)
+    assert np.abs(s.velocities()).max() == 0.0
+    # the wall's face 0.3 mm into the grain: a jump of 0.47 m, far past the skin
+    s.set_body_states([0], [[0.0297, 0.0, 0.0]], [[0.0, 0.0, 0.0, 1.0]], [[0, 0, 0]], [[0, 0, 0]])
+    rebuilds = s.n_rebuilds
+    s.step(1)
+    assert s.n_rebuilds == rebuilds + 1
+    assert s.velocities()[0, 0] < -0.1  # pushed in -x, away from the wall
+
+
+def test_a_body_outrunning_its_skin_stops_the_run() -> None:
+    """A prescribed body that moves more than its skin budget between two rebuilds within one
+    check interval is flagged on the device and raised at the read-back."""
+    x = np.array([[0.0, 0.0, 0.0]])
+    r = np.array([0.02])
+    s = DemSolver(
+        x,
+        r,
+        2500.0,
+        MICRO,
+        [Body("box", (0.5, 0.0, 0.0), (0.01, 0.2, 0.2))],
+        SolverSettings(gravity=(0, 0, 0), substeps=10, check_interval=5),
+        "cpu",
+    )
+    s.step(1)
+    speed = 2.0 * s.max_body_disp / (s.substeps * s.dt)  # twice the budget in one step
+    s.set_body_velocity(0, (speed, 0.0, 0.0))
+    with pytest.raises(SimulationUnstable, match="a body moved") as err:
+        s.step(5)
+    assert err.value.cause == "skin" and "the 5 steps up to" in str(err.value)

@@ -483,6 +483,7 @@ class DemTerrain:
         settings = SolverSettings(
             dt=dt_dem,
             substeps=sub,
+            check_interval=k_steps,  # one read-back per exchange step
             skin=st.skin,
             gravity=(-_G * math.sin(th), 0.0, -_G * math.cos(th)),
             max_speed=st.max_speed,

@@ -2,12 +2,14 @@
 rigid bodies with prescribed (or load-controlled) motion, the time-step criterion and the
 blow-up guard.
 
-One ``step()`` runs ``substeps`` x (contact forces, particle integration, body update) and then
-the guard. The Verlet list (with its skin) is rebuilt before a step, from a fresh hash grid and
-outside any graph, whenever the guard found a particle or body that has used ``rebuild_fraction``
-of its skin budget. On CUDA the substep loop is captured into CUDA graphs (the neighbour list
-and its histories are ping-pong buffers, one graph per buffer); on CPU the same pre-recorded
-launches run directly.
+One step runs ``substeps`` x (contact forces, particle integration, body update) and then the
+guard, all on the device. The guard flags non-finite states, speeding grains and skin overruns,
+and it schedules a neighbour rebuild (a fresh hash grid and Verlet list, with its skin) on the
+device whenever a particle or body has used ``rebuild_fraction`` of its skin budget; the rebuild
+runs before the next step as a conditional branch. The host reads the guard's status back once
+every ``check_interval`` steps and raises what it flagged, so a step never waits on the host.
+On CUDA the ``check_interval`` steps between two read-backs are one CUDA graph (the rebuild a
+conditional node in it); on CPU the same pre-recorded launches run directly.
 
 Time step (stated criterion). For the stiffest pair mode of the smallest particle,
 
@@ -54,12 +56,14 @@ BODY_KINDS = {"plane": int(BODY_PLANE), "box": int(BODY_BOX), "cylinder": int(BO
 
 # guard flags (int slots) and values (float slots)
 _FLAG_NONFINITE, _FLAG_SPEED, _FLAG_SKIN, _FLAG_OVERFLOW, _FLAG_REBUILD = 0, 1, 2, 3, 4
-_FLAG_COUNT = 5
-_VAL_SPEED, _VAL_DISP, _VAL_COUNT = 0, 1, 2
-# the packed status of a check (gather_status): flags, values, kinetic energy, bodies' skin use
+_FLAG_BODY_SKIN = 5
+_FLAG_COUNT = 6
+_VAL_SPEED, _VAL_DISP, _VAL_BODY_DISP, _VAL_COUNT = 0, 1, 2, 3
+# the packed status of a check (gather_status): flags, values, kinetic energy, rebuilds so far
 _ST_VALUES = _FLAG_COUNT
 _ST_ENERGY = _FLAG_COUNT + _VAL_COUNT
-_ST_BODIES = _ST_ENERGY + 1
+_ST_REBUILDS = _ST_ENERGY + 1
+_ST_SIZE = _ST_REBUILDS + 1
 
 
 class DemError(RuntimeError):
@@ -111,7 +115,8 @@ class SolverSettings:
 
     dt: float | None = None  # s; None: dt_fraction * dt_crit
     dt_fraction: float = 0.5  # fraction of dt_crit used when dt is None
-    substeps: int = 10  # substeps per step (one graph launch, one guard check)
+    substeps: int = 10  # substeps per step (the guard runs after each step)
+    check_interval: int = 1  # steps per read-back of the guard's status (one CUDA graph)
     skin: float = 0.4  # Verlet skin, fraction of the mean radius
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s^2
     max_speed: float = 20.0  # m/s; faster particles stop the run
@@ -125,10 +130,12 @@ class SolverSettings:
             raise ValueError(f"time step must be positive, got {self.dt}")
         if not 0.0 < self.dt_fraction <= 1.0:
             raise ValueError(f"dt_fraction must lie in (0, 1], got {self.dt_fraction}")
-        if self.substeps < 1 or (
-            self.neighbour_capacity is not None and self.neighbour_capacity < 1
+        if (
+            self.substeps < 1
+            or self.check_interval < 1
+            or (self.neighbour_capacity is not None and self.neighbour_capacity < 1)
         ):
-            raise ValueError("substeps and neighbour_capacity must be >= 1")
+            raise ValueError("substeps, check_interval and neighbour_capacity must be >= 1")
         if not 0.0 < self.rebuild_fraction <= 1.0:
             raise ValueError(f"rebuild_fraction must lie in (0, 1], got {self.rebuild_fraction}")
         if not self.skin > 0.0:
@@ -365,11 +372,10 @@ def gather_status(
     flags: wp.array[wp.int32],
     values: wp.array[float],
     energy_sum: wp.array[float],
-    body_disp: wp.array[float],
-    n_bodies: int,
+    rebuilds: wp.array[wp.int32],
     out: wp.array[float],
 ):
-    """One thread: the guard's flags and values, the kinetic energy and the bodies' skin used,
+    """One thread: the guard's flags and values, the kinetic energy and the rebuild count,
     packed for a single read-back (layout ``_ST_*``); flags and values are cleared for the next
     check."""
     nf = flags.shape[0]
@@ -381,8 +387,70 @@ def gather_status(
         out[nf + k] = values[k]
         values[k] = 0.0
     out[nf + nv] = energy_sum[0]
+    out[nf + nv + 1] = float(rebuilds[0])
+
+
+@wp.kernel
+def schedule_rebuild(
+    flags: wp.array[wp.int32],
+    values: wp.array[float],
+    body_disp: wp.array[float],
+    n_bodies: int,
+    rebuild_body_disp: float,
+    max_body_disp: float,
+    check_bodies: int,
+    need: wp.array[wp.int32],
+):
+    """One thread: ask for a neighbour rebuild (``need[0] = 1``) when the guard found a particle
+    past its rebuild share of the skin or a body is past its own; with ``check_bodies``, flag a
+    body that overran its whole budget. A request already standing is kept."""
+    go = need[0]
+    if flags[_FLAG_REBUILD] > 0:
+        go = 1
+    flags[_FLAG_REBUILD] = 0
     for b in range(n_bodies):
-        out[nf + nv + 1 + b] = body_disp[b]
+        d = body_disp[b]
+        if d > rebuild_body_disp:
+            go = 1
+        if check_bodies != 0 and d > max_body_disp:
+            flags[_FLAG_BODY_SKIN] = flags[_FLAG_BODY_SKIN] + 1
+            values[_VAL_BODY_DISP] = wp.max(values[_VAL_BODY_DISP], d)
+    need[0] = go
+
+
+@wp.kernel
+def adopt_neighbours(
+    nbr_new: wp.array2d[wp.int32],
+    count_new: wp.array[wp.int32],
+    ht_new: wp.array2d[wp.vec3],
+    hr_new: wp.array2d[wp.vec3],
+    nbr: wp.array2d[wp.int32],
+    count: wp.array[wp.int32],
+    ht: wp.array2d[wp.vec3],
+    hr: wp.array2d[wp.vec3],
+):
+    """Copy a freshly built Verlet list and its histories over the current one."""
+    i = wp.tid()
+    c = count_new[i]
+    count[i] = c
+    for k in range(c):
+        nbr[k, i] = nbr_new[k, i]
+        ht[k, i] = ht_new[k, i]
+        hr[k, i] = hr_new[k, i]
+
+
+@wp.kernel
+def finish_rebuild(
+    need: wp.array[wp.int32],
+    body_disp: wp.array[float],
+    n_bodies: int,
+    rebuilds: wp.array[wp.int32],
+):
+    """One thread: clear the request and the bodies' skin use, count the rebuild."""
+    need[0] = 0
+    for b in range(n_bodies):
+        body_disp[b] = 0.0
+    rebuilds[0] = rebuilds[0] + 1
 
 
 @wp.kernel
@@ -474,7 +542,6 @@ class Snapshot:
 
     arrays: dict[str, wp.array] = field(default_factory=dict)
     time: float = 0.0
-    parity: int = 0
     n_steps: int = 0
     micro: MicroParams | None = None
     body_sizes: list[tuple[float, ...]] = field(default_factory=list)
@@ -548,9 +615,7 @@ class DemSolver:
         self.cell = 2.0 * self.r_max + self.skin
         self.time = 0.0
         self.n_steps = 0
-        self.n_rebuilds = 0
-        self._cur = 0
-        self._need_rebuild = True
+        self._n_rebuilds = 0
         self.total_mass = float(self.masses.sum())
         self.max_ke = (
             s.max_kinetic_energy
@@ -581,15 +646,23 @@ class DemSolver:
             # slot k of particle i is [k, i] in every kernel; on CUDA slot-major (coalesced
             # across threads), on CPU a transposed view of particle-major storage (one thread
             # walks its own slots, contiguous in memory)
-            self.nbr = [self._slots(cap, n, wp.int32, -1) for _ in range(2)]
-            self.count = [wp.zeros(n, dtype=wp.int32) for _ in range(2)]
-            self.ht = [self._slots(cap, n, wp.vec3) for _ in range(2)]
-            self.hr = [self._slots(cap, n, wp.vec3) for _ in range(2)]
+            # the Verlet list with its histories, and the one a rebuild writes (from it) before
+            # it is adopted
+            self.nbr = self._slots(cap, n, wp.int32, -1)
+            self.count = wp.zeros(n, dtype=wp.int32)
+            self.ht = self._slots(cap, n, wp.vec3)
+            self.hr = self._slots(cap, n, wp.vec3)
+            self._nbr_new = self._slots(cap, n, wp.int32, -1)
+            self._count_new = wp.zeros(n, dtype=wp.int32)
+            self._ht_new = self._slots(cap, n, wp.vec3)
+            self._hr_new = self._slots(cap, n, wp.vec3)
             self.mat = wp.zeros(1, dtype=Material)
             self.flags = wp.zeros(_FLAG_COUNT, dtype=wp.int32)
             self.values = wp.zeros(_VAL_COUNT, dtype=float)
             self.energy_sum = wp.zeros(1, dtype=float)
-            self._status = wp.zeros(_ST_BODIES + max(1, len(self.bodies)), dtype=float)
+            self._status = wp.zeros(_ST_SIZE, dtype=float)
+            self._need = wp.full(1, 1, dtype=wp.int32)  # a rebuild before the next step
+            self._rebuilds = wp.zeros(1, dtype=wp.int32)
             self._alloc_bodies()
             lo, hi = x0.min(axis=0), x0.max(axis=0)
             extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
@@ -598,9 +671,11 @@ class DemSolver:
             self.grid.reserve(n)
         self.set_micro(micro)
         self._record_launches()
-        self.graphs: list[Any] | None = None
-        if is_cuda:
-            self._capture()
+        # CUDA graphs of m steps (by m); None: launches run directly (CPU, or a CUDA driver
+        # without conditional graph nodes)
+        self.graphs: dict[int, Any] | None = (
+            {} if is_cuda and wp.is_conditional_graph_supported() else None
+        )
 
     # ------------------------------------------------------------------ setup
 
@@ -667,94 +742,104 @@ class DemSolver:
         self.body_rbound = wp.array(rb, dtype=float)
         self.body_disp = wp.zeros(nb, dtype=float)
         self._sum_substeps = 0
-        # set_body_states: one staged upload, and host copies of what it prescribed (pose,
-        # velocity, time) that predict a prescribed body's integrated position without a read
+        # set_body_states: one staged upload
         self._body_stage = wp.zeros((nb, 14), dtype=float)
         self._stage_host = np.zeros((nb, 14), dtype=np.float32)
-        self._set_x = np.zeros((nb, 3))
-        self._set_v = np.zeros((nb, 3))
-        self._set_t = np.zeros(nb)
-        self._set_valid = np.zeros(nb, dtype=bool)
-        self._body_disp_seen = np.zeros(nb)  # the skin used, as of the last check
 
     def _record_launches(self) -> None:
-        """Pre-pack the launches of both parities (replayed without argument packing)."""
+        """Pre-pack the launches (replayed without argument packing)."""
         dev = self.device
-        self._launch_build = []
-        self._launch_contact = []
-        self._launch_contact_eval = []
-        for p in range(2):
-            old, new = 1 - p, p
-            self._launch_build.append(
-                wp.launch(
-                    build_neighbours,
-                    dim=self.n,
-                    inputs=[
-                        self.grid.id,
-                        self.n,
-                        self.nb,
-                        self.x,
-                        self.r,
-                        self.r_max,
-                        self.skin,
-                        self.body_kind,
-                        self.body_x,
-                        self.body_q,
-                        self.body_dims,
-                        self.body_adhesion,
-                        self.half,
-                        self.nbr[old],
-                        self.count[old],
-                        self.ht[old],
-                        self.hr[old],
-                        self.nbr[new],
-                        self.count[new],
-                        self.ht[new],
-                        self.hr[new],
-                        self.x_ref,
-                        self.flags,
-                    ],
-                    device=dev,
-                    record_cmd=True,
-                )
+        self._launch_build = wp.launch(
+            build_neighbours,
+            dim=self.n,
+            inputs=[
+                self.grid.id,
+                self.n,
+                self.nb,
+                self.x,
+                self.r,
+                self.r_max,
+                self.skin,
+                self.body_kind,
+                self.body_x,
+                self.body_q,
+                self.body_dims,
+                self.body_adhesion,
+                self.half,
+                self.nbr,
+                self.count,
+                self.ht,
+                self.hr,
+                self._nbr_new,
+                self._count_new,
+                self._ht_new,
+                self._hr_new,
+                self.x_ref,
+                self.flags,
+            ],
+            device=dev,
+            record_cmd=True,
+        )
+        self._launch_adopt = wp.launch(
+            adopt_neighbours,
+            dim=self.n,
+            inputs=[
+                self._nbr_new,
+                self._count_new,
+                self._ht_new,
+                self._hr_new,
+                self.nbr,
+                self.count,
+                self.ht,
+                self.hr,
+            ],
+            device=dev,
+            record_cmd=True,
+        )
+        self._launch_finish = wp.launch(
+            finish_rebuild,
+            dim=1,
+            inputs=[self._need, self.body_disp, self.nb, self._rebuilds],
+            device=dev,
+            record_cmd=True,
+        )
+        self._launch_contact, self._launch_contact_eval = (
+            wp.launch(
+                contact_forces,
+                dim=self.n,
+                inputs=[
+                    self.n,
+                    self.x,
+                    self.v,
+                    self.w,
+                    self.r,
+                    self.inv_inertia,
+                    self.mat,
+                    self.nbr,
+                    self.count,
+                    self.ht,
+                    self.hr,
+                    self.body_kind,
+                    self.body_x,
+                    self.body_q,
+                    self.body_dims,
+                    self.body_vel,
+                    self.body_omega,
+                    self.body_mu,
+                    self.body_mu_r,
+                    self.body_adhesion,
+                    dt,
+                    self.half,
+                    self.f,
+                    self.t,
+                    self.body_force,
+                    self.body_torque,
+                ],
+                device=dev,
+                record_cmd=True,
             )
-            for dt, dest in ((self.dt, self._launch_contact), (0.0, self._launch_contact_eval)):
-                dest.append(
-                    wp.launch(
-                        contact_forces,
-                        dim=self.n,
-                        inputs=[
-                            self.n,
-                            self.x,
-                            self.v,
-                            self.w,
-                            self.r,
-                            self.inv_inertia,
-                            self.mat,
-                            self.nbr[new],
-                            self.count[new],
-                            self.ht[new],
-                            self.hr[new],
-                            self.body_kind,
-                            self.body_x,
-                            self.body_q,
-                            self.body_dims,
-                            self.body_vel,
-                            self.body_omega,
-                            self.body_mu,
-                            self.body_mu_r,
-                            self.body_adhesion,
-                            dt,
-                            self.half,
-                            self.f,
-                            self.t,
-                            self.body_force,
-                            self.body_torque,
-                        ],
-                        device=dev,
-                        record_cmd=True,
-                    )
-                )
+            for dt in (self.dt, 0.0)
+        )
         self._launch_integrate = wp.launch(
             integrate_particles,
             dim=self.n,
@@ -818,38 +903,67 @@ class DemSolver:
             device=dev,
             record_cmd=True,
         )
+        self._launch_schedule = [
+            wp.launch(
+                schedule_rebuild,
+                dim=1,
+                inputs=[
+                    self.flags,
+                    self.values,
+                    self.body_disp,
+                    self.nb,
+                    float(self.settings.rebuild_fraction * self.max_body_disp),
+                    float(self.max_body_disp),
+                    check_bodies,
+                    self._need,
+                ],
+                device=dev,
+                record_cmd=True,
+            )
+            for check_bodies in (0, 1)
+        ]
 
     def _rebuild(self) -> None:
-        """Hash grid and Verlet list from the current positions (outside any graph); the
-        histories move from the current buffer to the other one, which becomes current."""
+        """Hash grid and Verlet list from the current positions; each history follows its pair
+        into the new list. Device work only (it runs as a conditional branch in a graph)."""
         self.grid.build(self.x, self.cell)
-        new = 1 - self._cur
-        self._launch_build[new].launch()
-        self._cur = new
-        self.body_disp.zero_()
-        self._body_disp_seen[:] = 0.0
-        self._need_rebuild = False
-        self.n_rebuilds += 1
+        self._launch_build.launch()
+        self._launch_adopt.launch()
+        self._launch_finish.launch()
 
-    def _substeps(self, cur: int) -> None:
-        """``substeps`` x (contact forces, particle integration, body update): the launches
-        captured in a CUDA graph."""
-        contact = self._launch_contact[cur]
+    def request_rebuild(self) -> None:
+        """Rebuild the neighbour list before the next step."""
+        self._need.fill_(1)
+
+    def _substeps(self) -> None:
+        """``substeps`` x (contact forces, particle integration, body update)."""
         for _ in range(self.substeps):
             if self.half:
                 self.f.zero_()
                 self.t.zero_()
-            contact.launch()
+            self._launch_contact.launch()
             self._launch_integrate.launch()
             if self.nb > 0:
                 self._launch_bodies.launch()
 
-    def _capture(self) -> None:
-        self.graphs = []
-        for cur in range(2):
+    def _steps(self, m: int) -> None:
+        """``m`` steps, each a rebuild if one is due, the substeps and the guard, with no
+        read-back: one CUDA graph, or direct launches. The first scheduling also sees jumps
+        that ``set_body_states`` made since the last step."""
+        self._launch_schedule[0].launch()
+        for _ in range(m):
+            wp.capture_if(self._need, on_true=self._rebuild)
+            self._substeps()
+            self._launch_guard.launch()
+            self._launch_schedule[1].launch()
+
+    def _graph(self, m: int) -> Any:
+        graph = self.graphs.get(m)
+        if graph is None:
             with wp.ScopedCapture(device=self.device) as cap:
-                self._substeps(cur)
-            self.graphs.append(cap.graph)
+                self._steps(m)
+            graph = self.graphs[m] = cap.graph
+        return graph
 
     # ------------------------------------------------------------------ parameters and bodies
 
@@ -872,8 +986,8 @@ class DemSolver:
         wp.copy(self.mat, wp.array([m], dtype=Material, device=self.device))
         if hasattr(self, "hr") and micro.mu_r != self.micro.mu_r:
             # rolling springs are not tracked while mu_r = 0: start them afresh
-            for h in self.hr:
-                h.zero_()
+            self.hr.zero_()
+            self._hr_new.zero_()
         self.micro = micro
 
     def _body_index(self, body: int | str) -> int:
@@ -899,7 +1013,6 @@ class DemSolver:
     ) -> None:
         """Prescribe a body's linear (m/s) and/or angular (rad/s) velocity."""
         b = self._body_index(body)
-        self._set_valid[b] = False
         if velocity is not None:
             self._set_row(self.body_v_set, b, np.asarray(velocity, np.float32))
             self._set_row(self.body_vel, b, np.asarray(velocity, np.float32))
@@ -919,7 +1032,6 @@ class DemSolver:
         if mass < 0.0 or damping < 0.0:
             raise ValueError("body mass and damping must be non-negative")
         b = self._body_index(body)
-        self._set_valid[b] = False
         self.bodies[b].mass, self.bodies[b].damping = float(mass), float(damping)
         self._set_row(self.body_mass, b, float(mass))
         self._set_row(self.body_damping, b, float(damping))
@@ -931,9 +1043,9 @@ class DemSolver:
         size: Sequence[float] | None = None,
         rotation: Sequence[float] | None = None,
     ) -> None:
-        """Move or resize a body between steps (the neighbour list is rebuilt every step)."""
+        """Move or resize a body between steps (the neighbour list is rebuilt before the next
+        step)."""
         b = self._body_index(body)
-        self._set_valid[b] = False
         if position is not None:
             self._set_row(self.body_x, b, np.asarray(position, np.float32))
         if size is not None:
@@ -943,7 +1055,7 @@ class DemSolver:
             self._set_row(self.body_rbound, b, bd.bounding_radius(10.0))
         if rotation is not None:
             self._set_row(self.body_q, b, _quat_normalised(rotation).astype(np.float32))
-        self._need_rebuild = True
+        self.request_rebuild()
 
     def set_body_states(
         self,
@@ -955,25 +1067,15 @@ class DemSolver:
     ) -> None:
         """Prescribe pose (quaternions x, y, z, w) and twist of several bodies at once, between
         steps, without a neighbour rebuild: the jump from each body's integrated pose is added
-        to its skin budget, so a large jump schedules a rebuild. One upload and one launch; the
-        jump of a body this method prescribed last (with no mass) is predicted on the host from
-        what it set, any other body's position is read back."""
+        to its skin budget on the device, so a large jump schedules a rebuild before the next
+        step. One upload and one launch, no read-back."""
         idx = np.asarray(bodies, dtype=np.int64)
         k = len(idx)
-        pos = np.asarray(position, np.float64).reshape(k, 3)
-        vel = np.asarray(velocity, np.float64).reshape(k, 3)
-        known = self._set_valid[idx] & np.array([self.bodies[b].mass == 0.0 for b in idx])
-        if known.all():
-            since = (self.time - self._set_t[idx])[:, None]
-            pred = self._set_x[idx] + self._set_v[idx] * since
-        else:
-            pred = self.body_x.numpy()[idx].astype(np.float64)
-        jump = np.linalg.norm(pos - pred, axis=1) + 1e-6  # float32 integration, rounding
         st = self._stage_host  # the launch reads its first k rows only
         st[:k, 0] = idx
-        st[:k, 1:4] = pos
+        st[:k, 1:4] = np.asarray(position, np.float64).reshape(k, 3)
         st[:k, 4:8] = np.asarray(rotation, np.float64).reshape(k, 4)
-        st[:k, 8:11] = vel
+        st[:k, 8:11] = np.asarray(velocity, np.float64).reshape(k, 3)
         st[:k, 11:14] = np.asarray(angular_velocity, np.float64).reshape(k, 3)
         self._body_stage.assign(st)
         wp.launch(
@@ -990,13 +1092,6 @@ class DemSolver:
             ],
             device=self.device,
         )
-        self._set_x[idx], self._set_v[idx], self._set_t[idx] = pos, vel, self.time
-        self._set_valid[idx] = True
-        self._body_disp_seen[idx] += jump
-        if float(self._body_disp_seen[idx].max()) > (
-            self.settings.rebuild_fraction * self.max_body_disp
-        ):
-            self._need_rebuild = True
 
     def relocate_particles(
         self,
@@ -1032,15 +1127,14 @@ class DemSolver:
                 v[mask] = 0.0
                 w[mask] = 0.0
                 self.set_velocities(v, w)
-                cur = self._cur
-                nbr = self.nbr[cur].numpy()
+                nbr = self.nbr.numpy()
                 ids = np.where(mask)[0]
                 clear = np.isin(nbr, ids) | mask[None, :]
-                for hist in (self.ht[cur], self.hr[cur]):
+                for hist in (self.ht, self.hr):
                     h = hist.numpy().copy()
                     h[clear] = 0.0
                     hist.assign(h)
-        self._need_rebuild = True
+        self.request_rebuild()
 
     def body_positions(self) -> np.ndarray:
         return self.body_x.numpy()[: self.nb].astype(np.float64)
@@ -1066,20 +1160,21 @@ class DemSolver:
     # ------------------------------------------------------------------ stepping
 
     def step(self, n_steps: int = 1) -> None:
-        """Advance ``n_steps`` x ``substeps`` time steps. Before a step the neighbour list is
-        rebuilt if the last guard check asked for it; after it the guard runs."""
-        for _ in range(int(n_steps)):
-            if self._need_rebuild:
-                self._rebuild()
+        """Advance ``n_steps`` x ``substeps`` time steps, reading the guard back every
+        ``check_interval`` steps and at the end (``check``)."""
+        n = int(n_steps)
+        while n > 0:
+            m = min(n, self.settings.check_interval)
             if self.graphs is not None:
-                wp.capture_launch(self.graphs[self._cur])
+                wp.capture_launch(self._graph(m))
             else:
-                self._substeps(self._cur)
-            self.n_steps += 1
-            self.time += self.substeps * self.dt
+                self._steps(m)
+            self.n_steps += m
+            self.time += m * self.substeps * self.dt
             if self.nb > 0:
-                self._sum_substeps += self.substeps
-            self.check()
+                self._sum_substeps += m * self.substeps
+            n -= m
+            self.check(m)
 
     def advance(self, duration: float) -> int:
         """Advance at least ``duration`` seconds; returns the number of steps taken."""
@@ -1087,15 +1182,19 @@ class DemSolver:
         self.step(n)
         return n
 
-    def check(self) -> None:
-        """Raise SimulationUnstable (naming the cause) or NeighbourCapacityError; schedule a
-        neighbour rebuild when a particle or body has used its share of the skin."""
-        self._launch_guard.launch()
+    @property
+    def n_rebuilds(self) -> int:
+        """Neighbour rebuilds so far, as of the last guard read-back."""
+        return self._n_rebuilds
+
+    def check(self, steps: int = 1) -> None:
+        """Read the guard back: raise SimulationUnstable (naming the cause) or
+        NeighbourCapacityError for anything flagged over the last ``steps`` steps."""
         wp.utils.array_sum(self.energy, out=self.energy_sum)
         wp.launch(
             gather_status,
             dim=1,
-            inputs=[self.flags, self.values, self.energy_sum, self.body_disp, self.nb],
+            inputs=[self.flags, self.values, self.energy_sum, self._rebuilds],
             outputs=[self._status],
             device=self.device,
         )
@@ -1103,7 +1202,10 @@ class DemSolver:
         flags = status[:_ST_VALUES].astype(np.int64)
         values = status[_ST_VALUES:_ST_ENERGY]
         ke = float(status[_ST_ENERGY])
+        self._n_rebuilds = int(status[_ST_REBUILDS])
         t = f"t = {self.time:.6f} s (step {self.n_steps})"
+        if steps > 1:
+            t = f"the {steps} steps up to {t}"
         if flags[_FLAG_NONFINITE] > 0:
             raise SimulationUnstable(
                 "non-finite", f"{flags[_FLAG_NONFINITE]} particles have NaN/inf state at {t}"
@@ -1130,17 +1232,12 @@ class DemSolver:
                 f"{self.max_disp:.3g} m since the last neighbour rebuild at {t}; "
                 "lower substeps or raise the skin",
             )
-        if self.nb > 0:
-            self._body_disp_seen = status[_ST_BODIES : _ST_BODIES + self.nb].copy()
-            bdisp = float(self._body_disp_seen.max())
-            if bdisp > self.max_body_disp:
-                raise SimulationUnstable(
-                    "skin", f"a body moved {bdisp:.3g} m since the last neighbour rebuild at {t}"
-                )
-            if bdisp > self.settings.rebuild_fraction * self.max_body_disp:
-                self._need_rebuild = True
-        if flags[_FLAG_REBUILD] > 0:
-            self._need_rebuild = True
+        if flags[_FLAG_BODY_SKIN] > 0:
+            raise SimulationUnstable(
+                "skin",
+                f"a body moved {values[_VAL_BODY_DISP]:.3g} m > {self.max_body_disp:.3g} m "
+                f"since the last neighbour rebuild at {t}",
+            )
         self.last_kinetic_energy = ke
 
     def contact_forces(self) -> ContactForces:
@@ -1152,7 +1249,7 @@ class DemSolver:
             self.t.zero_()
         self.body_force.zero_()
         self.body_torque.zero_()
-        self._launch_contact_eval[self._cur].launch()
+        self._launch_contact_eval.launch()
         out = ContactForces(
             self.f.numpy().astype(np.float64),
             self.t.numpy().astype(np.float64),
@@ -1191,13 +1288,14 @@ class DemSolver:
     def contact_counts(self) -> np.ndarray:
         """Neighbour-list entries per particle (contacts plus skin candidates; pairs once in
         half mode)."""
-        return self.count[self._cur].numpy().copy()
+        return self.count.numpy().copy()
 
     def bytes_per_particle(self) -> float:
         """Device memory of the per-particle and neighbour arrays, divided by n."""
         arrays = [self.x, self.v, self.w, self.f, self.t, self.x_ref, self.r, self.mass]
         arrays += [self.inv_mass, self.inv_inertia, self.energy]
-        arrays += self.nbr + self.count + self.ht + self.hr
+        arrays += [self.nbr, self.count, self.ht, self.hr]
+        arrays += [self._nbr_new, self._count_new, self._ht_new, self._hr_new]
         total = sum(a.size * wp.types.type_size_in_bytes(a.dtype) for a in arrays)
         total += 2 * 4 * self.n  # hash grid point ids and cell ids
         return total / self.n
@@ -1218,12 +1316,11 @@ class DemSolver:
             "body_load": self.body_load,
             "body_v_axis": self.body_v_axis,
             "body_rbound": self.body_rbound,
+            "nbr": self.nbr,
+            "count": self.count,
+            "ht": self.ht,
+            "hr": self.hr,
         }
-        for p in range(2):
-            d[f"nbr{p}"] = self.nbr[p]
-            d[f"count{p}"] = self.count[p]
-            d[f"ht{p}"] = self.ht[p]
-            d[f"hr{p}"] = self.hr[p]
         return d
 
     def snapshot(self) -> Snapshot:
@@ -1232,7 +1329,6 @@ class DemSolver:
         return Snapshot(
             arrays=arrays,
             time=self.time,
-            parity=self._cur,
             n_steps=self.n_steps,
             micro=self.micro,
             body_sizes=[tuple(float(v) for v in b.size) for b in self.bodies],
@@ -1242,9 +1338,8 @@ class DemSolver:
         """Restore a snapshot in place (array pointers, hence CUDA graphs, stay valid)."""
         for k, a in self._state_arrays().items():
             wp.copy(a, snap.arrays[k])
-        self.time, self._cur, self.n_steps = snap.time, snap.parity, snap.n_steps
-        self._need_rebuild = True
-        self._set_valid[:] = False
+        self.time, self.n_steps = snap.time, snap.n_steps
+        self.request_rebuild()
         if snap.micro is not None:
             self.micro = snap.micro
         for bd, size in zip(self.bodies, snap.body_sizes, strict=True):
