@@ -59,11 +59,12 @@ _FLAG_NONFINITE, _FLAG_SPEED, _FLAG_SKIN, _FLAG_OVERFLOW, _FLAG_REBUILD = 0, 1, 
 _FLAG_BODY_SKIN = 5
 _FLAG_COUNT = 6
 _VAL_SPEED, _VAL_DISP, _VAL_BODY_DISP, _VAL_COUNT = 0, 1, 2, 3
-# the packed status of a check (gather_status): flags, values, kinetic energy, rebuilds so far
+# the packed status of a check (gather_status): flags, values, kinetic energy, rebuilds so far,
+# then each body's summed force and torque (6 per body)
 _ST_VALUES = _FLAG_COUNT
 _ST_ENERGY = _FLAG_COUNT + _VAL_COUNT
 _ST_REBUILDS = _ST_ENERGY + 1
-_ST_SIZE = _ST_REBUILDS + 1
+_ST_BODIES = _ST_REBUILDS + 1
 
 
 class DemError(RuntimeError):
@@ -373,11 +374,14 @@ def gather_status(
     values: wp.array[float],
     energy_sum: wp.array[float],
     rebuilds: wp.array[wp.int32],
+    force_sum: wp.array[wp.vec3],
+    torque_sum: wp.array[wp.vec3],
+    n_bodies: int,
     out: wp.array[float],
 ):
-    """One thread: the guard's flags and values, the kinetic energy and the rebuild count,
-    packed for a single read-back (layout ``_ST_*``); flags and values are cleared for the next
-    check."""
+    """One thread: the guard's flags and values, the kinetic energy, the rebuild count and the
+    bodies' summed reactions, packed for a single read-back (layout ``_ST_*``); flags and
+    values are cleared for the next check."""
     nf = flags.shape[0]
     nv = values.shape[0]
     for k in range(nf):
@@ -388,6 +392,10 @@ def gather_status(
         values[k] = 0.0
     out[nf + nv] = energy_sum[0]
     out[nf + nv + 1] = float(rebuilds[0])
+    for b in range(n_bodies):
+        for k in range(3):
+            out[nf + nv + 2 + 6 * b + k] = force_sum[b][k]
+            out[nf + nv + 5 + 6 * b + k] = torque_sum[b][k]
 
 
 @wp.kernel
@@ -660,7 +668,7 @@ class DemSolver:
             self.flags = wp.zeros(_FLAG_COUNT, dtype=wp.int32)
             self.values = wp.zeros(_VAL_COUNT, dtype=float)
             self.energy_sum = wp.zeros(1, dtype=float)
-            self._status = wp.zeros(_ST_SIZE, dtype=float)
+            self._status = wp.zeros(_ST_BODIES + 6 * self.nb, dtype=float)
             self._need = wp.full(1, 1, dtype=wp.int32)  # a rebuild before the next step
             self._rebuilds = wp.zeros(1, dtype=wp.int32)
             self._alloc_bodies()
@@ -743,6 +751,7 @@ class DemSolver:
         self.body_disp = wp.zeros(nb, dtype=float)
         self._sum_substeps = 0
         # set_body_states: one staged upload
+        self._reactions = np.zeros((self.nb, 6))  # summed force, torque (read with the status)
         self._body_stage = wp.zeros((nb, 14), dtype=float)
         self._stage_host = np.zeros((nb, 14), dtype=np.float32)
 
@@ -1146,13 +1155,15 @@ class DemSolver:
         self.body_force_sum.zero_()
         self.body_torque_sum.zero_()
         self._sum_substeps = 0
+        self._reactions = np.zeros((self.nb, 6))
 
     def body_forces(self, reset: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Mean contact force (N) and torque (N m, about each body's position) on each body over
         the substeps since the last reset."""
         k = max(1, self._sum_substeps)
-        f = self.body_force_sum.numpy()[: self.nb].astype(np.float64) / k
-        t = self.body_torque_sum.numpy()[: self.nb].astype(np.float64) / k
+        # the sums as of the last guard read-back, which ended the last step
+        f = self._reactions[:, :3] / k
+        t = self._reactions[:, 3:] / k
         if reset:
             self.reset_body_forces()
         return f, t
@@ -1194,7 +1205,15 @@ class DemSolver:
         wp.launch(
             gather_status,
             dim=1,
-            inputs=[self.flags, self.values, self.energy_sum, self._rebuilds],
+            inputs=[
+                self.flags,
+                self.values,
+                self.energy_sum,
+                self._rebuilds,
+                self.body_force_sum,
+                self.body_torque_sum,
+                self.nb,
+            ],
             outputs=[self._status],
             device=self.device,
         )
@@ -1203,6 +1222,7 @@ class DemSolver:
         values = status[_ST_VALUES:_ST_ENERGY]
         ke = float(status[_ST_ENERGY])
         self._n_rebuilds = int(status[_ST_REBUILDS])
+        self._reactions = status[_ST_BODIES:].reshape(self.nb, 6)
         t = f"t = {self.time:.6f} s (step {self.n_steps})"
         if steps > 1:
             t = f"the {steps} steps up to {t}"
