@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from gspknn.dem import (
     Body,
     DemSolver,
     MicroParams,
+    NeighbourCapacityError,
     ParticleSpec,
     SimulationUnstable,
     SolverSettings,
@@ -310,3 +312,31 @@ def test_a_body_outrunning_its_skin_stops_the_run() -> None:
     with pytest.raises(SimulationUnstable, match="a body moved") as err:
         s.step(5)
     assert err.value.cause == "skin" and "the 5 steps up to" in str(err.value)
+
+
+def test_half_list_holds_a_crowded_particle() -> None:
+    """Particle 0 has 12 touching neighbours (FCC shell), all of higher index, and 6 walls
+    through it: 18 entries of its half list, more than the 16 slots that once overflowed under
+    a wheel at hifi."""
+    d = 0.04
+    shell = [(a, b, 0.0) for a in (-1, 1) for b in (-1, 1)]
+    shell += [(a, 0.0, b) for a in (-1, 1) for b in (-1, 1)]
+    shell += [(0.0, a, b) for a in (-1, 1) for b in (-1, 1)]
+    x = np.vstack([[0.0, 0.0, 0.0], np.array(shell) * d / math.sqrt(2.0)])
+    r = np.full(len(x), 0.5 * d)
+    walls = [
+        Body("plane", (0.0, 0.0, 0.0), rotation=q)
+        for q in ((0, 0, 0, 1), (1, 0, 0, 0), (0.7071068, 0, 0, 0.7071068))
+        + ((-0.7071068, 0, 0, 0.7071068), (0, 0.7071068, 0, 0.7071068))
+        + ((0, -0.7071068, 0, 0.7071068),)
+    ]
+    settings = SolverSettings(neighbour_list="half", gravity=(0, 0, 0))
+    s = DemSolver(x, r, 2500.0, MICRO, walls, settings, "cpu")
+    s.contact_forces()
+    s.check()  # a NeighbourCapacityError here if the list overflowed
+    counts = s.contact_counts()
+    assert counts[0] == 12 + 6 and s.capacity >= 18
+    small = DemSolver(x, r, 2500.0, MICRO, walls, replace(settings, neighbour_capacity=16), "cpu")
+    small.contact_forces()
+    with pytest.raises(NeighbourCapacityError):
+        small.check()

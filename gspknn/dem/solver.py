@@ -122,7 +122,10 @@ class SolverSettings:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s^2
     max_speed: float = 20.0  # m/s; faster particles stop the run
     max_kinetic_energy: float | None = None  # J; None: 0.5 M_total (max_speed / 4)^2
-    neighbour_capacity: int | None = None  # slots per particle; None: 16 (half) or 32 (full)
+    # slots per particle; None: 24 (half) or 32 (full). A half list keeps the pairs j > i only,
+    # but unevenly: a particle holds all its neighbours of higher index, so its longest lists
+    # come near the full list's (12 against 16 in a settled bed, more under a wheel)
+    neighbour_capacity: int | None = None
     neighbour_list: str = "auto"  # "full" | "half" | "auto" (full on CUDA, half on CPU)
     rebuild_fraction: float = 0.5  # rebuild once a particle used this share of its skin budget
 
@@ -636,7 +639,7 @@ class DemSolver:
         vel0 = np.zeros_like(x0) if velocities is None else np.asarray(velocities, np.float64)
         if vel0.shape != x0.shape or not np.isfinite(vel0).all():
             raise ValueError("velocities must be a finite array shaped like positions")
-        cap = int(s.neighbour_capacity or (16 if self.half else 32))
+        cap = int(s.neighbour_capacity or (24 if self.half else 32))
         self.capacity = cap
         n = self.n
         with wp.ScopedDevice(dev):
