@@ -275,13 +275,30 @@ def test_reading_the_guard_back_less_often_changes_nothing() -> None:
     assert runs[0][2] > 2  # the falling grains needed rebuilds along the way
 
 
-def test_a_body_jump_schedules_a_rebuild_before_the_next_step() -> None:
+def test_captured_steps_replay_the_direct_launches_exactly() -> None:
+    """The graph of the steps between two read-backs (rebuilds a conditional branch in it, the
+    CUDA path) reproduces the direct launches bit for bit; here on Warp's CPU graphs."""
+    runs = []
+    for graphs in (False, True):
+        settings = SolverSettings(substeps=30, check_interval=7, use_graphs=graphs)
+        s = bed(300, 0.24, seed=5, settings=settings)
+        s.step(61)
+        assert (s.graphs is not None) == graphs
+        runs.append((s.positions(), s.angular_velocities(), s.n_rebuilds))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2] == runs[1][2] > 2
+
+
+@pytest.mark.parametrize("graphs", [False, True])
+def test_a_body_jump_schedules_a_rebuild_before_the_next_step(graphs: bool) -> None:
     """A wall moved by ``set_body_states`` onto a resting grain is in its neighbour list at the
-    very next step: the grain is pushed away at once."""
+    very next step: the grain is pushed away at once (direct launches, and a replayed graph)."""
     x = np.array([[0.0, 0.0, 0.0]])
     r = np.array([0.02])
     wall = Body("box", (0.5, 0.0, 0.0), (0.01, 0.2, 0.2))
-    s = DemSolver(x, r, 2500.0, MICRO, [wall], SolverSettings(gravity=(0, 0, 0)), "cpu")
+    settings = SolverSettings(gravity=(0, 0, 0), use_graphs=graphs)
+    s = DemSolver(x, r, 2500.0, MICRO, [wall], settings, "cpu")
     s.step(1)
     assert np.abs(s.velocities()).max() == 0.0
     # the wall's face 0.3 mm into the grain: a jump of 0.47 m, far past the skin

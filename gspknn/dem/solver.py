@@ -28,6 +28,7 @@ two. An explicitly requested dt above dt_crit raises ValueError; the default dt 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
@@ -128,6 +129,9 @@ class SolverSettings:
     neighbour_capacity: int | None = None
     neighbour_list: str = "auto"  # "full" | "half" | "auto" (full on CUDA, half on CPU)
     rebuild_fraction: float = 0.5  # rebuild once a particle used this share of its skin budget
+    # the steps between two read-backs as one captured graph: None on CUDA when the driver has
+    # conditional graph nodes (CUDA 12.4+), True also on CPU (Warp's CPU graphs), False never
+    use_graphs: bool | None = None
 
     def __post_init__(self) -> None:
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0.0):
@@ -682,11 +686,11 @@ class DemSolver:
             self.grid.reserve(n)
         self.set_micro(micro)
         self._record_launches()
-        # CUDA graphs of m steps (by m); None: launches run directly (CPU, or a CUDA driver
-        # without conditional graph nodes)
-        self.graphs: dict[int, Any] | None = (
-            {} if is_cuda and wp.is_conditional_graph_supported() else None
-        )
+        # graphs of m steps (by m); None: the launches run directly
+        use = s.use_graphs
+        if use is None:
+            use = is_cuda and wp.is_conditional_graph_supported()
+        self.graphs: dict[int, Any] | None = {} if use else None
 
     # ------------------------------------------------------------------ setup
 
@@ -970,10 +974,22 @@ class DemSolver:
             self._launch_schedule[1].launch()
 
     def _graph(self, m: int) -> Any:
+        """The graph of ``m`` steps, captured at its first use; None (and direct launches from
+        then on, with a warning) if the capture fails. Nothing runs during a capture."""
         graph = self.graphs.get(m)
         if graph is None:
-            with wp.ScopedCapture(device=self.device) as cap:
-                self._steps(m)
+            try:
+                with wp.ScopedCapture(device=self.device) as cap:
+                    self._steps(m)
+            except RuntimeError as err:
+                warnings.warn(
+                    f"DEM solver: graph capture failed on {self.device} ({err}); "
+                    "stepping with direct launches",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+                self.graphs = None
+                return None
             graph = self.graphs[m] = cap.graph
         return graph
 
@@ -1179,8 +1195,9 @@ class DemSolver:
         n = int(n_steps)
         while n > 0:
             m = min(n, self.settings.check_interval)
-            if self.graphs is not None:
-                wp.capture_launch(self._graph(m))
+            graph = self._graph(m) if self.graphs is not None else None
+            if graph is not None:
+                wp.capture_launch(graph)
             else:
                 self._steps(m)
             self.n_steps += m
