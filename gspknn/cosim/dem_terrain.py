@@ -461,7 +461,7 @@ class DemTerrain:
         r = np.concatenate(rs)
         th = math.radians(self.slope_deg)
         # DEM step: a whole number of steps per exchange step, few enough substeps per solver
-        # step (between two guard checks) that a wheel at max_wheel_speed and a grain at the
+        # step (between two guard runs) that a wheel at max_wheel_speed and a grain at the
         # guard's max_speed stay inside their skin budgets: a grain flung by the rim can then
         # never outrun its neighbour list unnoticed (it would trip the speed guard first)
         m_min = float(particle_masses(r, st.density).min())

@@ -9,7 +9,9 @@ device whenever a particle or body has used ``rebuild_fraction`` of its skin bud
 runs before the next step as a conditional branch. The host reads the guard's status back once
 every ``check_interval`` steps and raises what it flagged, so a step never waits on the host.
 On CUDA the ``check_interval`` steps between two read-backs are one CUDA graph (the rebuild a
-conditional node in it); on CPU the same pre-recorded launches run directly.
+conditional node in it); on CPU the same pre-recorded launches run directly (``use_graphs``
+captures them there too, into Warp's CPU graphs, which replay them bit for bit). A failed
+capture warns and falls back to direct launches.
 
 Time step (stated criterion). For the stiffest pair mode of the smallest particle,
 
