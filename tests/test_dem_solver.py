@@ -357,3 +357,24 @@ def test_half_list_holds_a_crowded_particle() -> None:
     small.contact_forces()
     with pytest.raises(NeighbourCapacityError):
         small.check()
+
+
+def test_a_failed_capture_falls_back_to_direct_launches(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A graph capture that fails (a CUDA driver refusing a conditional node, say) warns and
+    steps with direct launches, with the same result."""
+    import gspknn.dem.solver as solver_module
+
+    class Refused:
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            raise RuntimeError("conditional graph nodes are not supported")
+
+    ref = bed(300, 0.24, seed=5, settings=SolverSettings(substeps=30, check_interval=7))
+    ref.step(20)
+    s = bed(
+        300, 0.24, seed=5, settings=SolverSettings(substeps=30, check_interval=7, use_graphs=True)
+    )
+    monkeypatch.setattr(solver_module.wp, "ScopedCapture", Refused)
+    with pytest.warns(RuntimeWarning, match="graph capture failed"):
+        s.step(20)
+    assert s.graphs is None
+    np.testing.assert_array_equal(s.positions(), ref.positions())
