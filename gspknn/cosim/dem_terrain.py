@@ -295,7 +295,7 @@ class DemTerrain:
         s.set_body_states(*self._wheel_body_states(w))
         s.reset_body_forces()
         s.step(self._steps_per_exchange)
-        f, t = s.body_forces()
+        f, t = s.body_forces(reset=False)  # reset before the next exchange step's steps
         self._set_wrenches(*self._wheel_wrenches(f, t))
         self.stats.dem_steps += self._steps_per_exchange * s.substeps
         self.stats.rebuilds = s.n_rebuilds

@@ -940,6 +940,22 @@ class DemSolver:
             )
             for check_bodies in (0, 1)
         ]
+        self._launch_gather = wp.launch(
+            gather_status,
+            dim=1,
+            inputs=[
+                self.flags,
+                self.values,
+                self.energy_sum,
+                self._rebuilds,
+                self.body_force_sum,
+                self.body_torque_sum,
+                self.nb,
+            ],
+            outputs=[self._status],
+            device=dev,
+            record_cmd=True,
+        )
 
     def _rebuild(self) -> None:
         """Hash grid and Verlet list from the current positions; each history follows its pair
@@ -1224,21 +1240,7 @@ class DemSolver:
         """Read the guard back: raise SimulationUnstable (naming the cause) or
         NeighbourCapacityError for anything flagged over the last ``steps`` steps."""
         wp.utils.array_sum(self.energy, out=self.energy_sum)
-        wp.launch(
-            gather_status,
-            dim=1,
-            inputs=[
-                self.flags,
-                self.values,
-                self.energy_sum,
-                self._rebuilds,
-                self.body_force_sum,
-                self.body_torque_sum,
-                self.nb,
-            ],
-            outputs=[self._status],
-            device=self.device,
-        )
+        self._launch_gather.launch()
         status = self._status.numpy().astype(np.float64)  # the one read-back of a check
         flags = status[:_ST_VALUES].astype(np.int64)
         values = status[_ST_VALUES:_ST_ENERGY]
