@@ -173,6 +173,8 @@ def test_guard_stops_a_blown_up_run(corrupt: str, cause: str) -> None:
         s.step(1)
     assert err.value.cause == cause
     assert cause in str(err.value)
+    if corrupt == "speed":  # the message says where the runaway grain is
+        assert "the fastest, grain 7 " in str(err.value)
 
 
 def test_time_step_criterion_and_refusal() -> None:
@@ -265,14 +267,18 @@ def test_reading_the_guard_back_less_often_changes_nothing() -> None:
     """The rebuilds are scheduled on the device after every step, so a run read back every 7
     steps takes the same rebuilds at the same steps as one read back after every step."""
     runs = []
-    for every in (1, 7):
+    for every, per_call in ((1, None), (7, None), (1, 13)):
         s = bed(300, 0.24, seed=5, settings=SolverSettings(substeps=30, check_interval=every))
-        s.step(61)  # 8 intervals of 7 and a remainder of 5
+        s.step(61, check_interval=per_call)  # 8 intervals of 7 and 5; 4 of 13 and 9
         runs.append((s.positions(), s.velocities(), s.n_rebuilds, s.n_steps))
-    np.testing.assert_array_equal(runs[0][0], runs[1][0])
-    np.testing.assert_array_equal(runs[0][1], runs[1][1])
-    assert runs[0][2:] == runs[1][2:] and runs[0][3] == 61
+    for other in runs[1:]:
+        np.testing.assert_array_equal(runs[0][0], other[0])
+        np.testing.assert_array_equal(runs[0][1], other[1])
+        assert runs[0][2:] == other[2:]
+    assert runs[0][3] == 61
     assert runs[0][2] > 2  # the falling grains needed rebuilds along the way
+    with pytest.raises(ValueError, match="check_interval"):
+        s.step(3, check_interval=0)
 
 
 def test_captured_steps_replay_the_direct_launches_exactly() -> None:

@@ -358,7 +358,7 @@ class ShearRig:
             ramp = min(1.0, el / s.load_ramp_time)
             sv.set_body_load(_PLATEN, -f_target * ramp)
             steps = max(1, round(check_dt / (sv.substeps * sv.dt)))
-            sv.step(steps)
+            sv.step(steps, check_interval=steps)
             f, _ = sv.body_forces()
             el = sv.time - t0
             if el < s.load_ramp_time + s.consolidation_min_time:
@@ -398,16 +398,17 @@ class ShearRig:
         rows = []
         disp = 0.0
         for _ in range(s.n_records):
-            for _ in range(steps):
-                el = sv.time - t_start
-                if el < t_acc + step_time:
-                    v_now = vel * min(1.0, (el + 0.5 * step_time) / t_acc)
-                    for b in _UPPER:
-                        sv.set_body_velocity(b, velocity=(v_now, 0.0, 0.0))
-                else:
-                    v_now = vel
+            left = steps
+            while left > 0 and sv.time - t_start < t_acc + step_time:  # the frames accelerate
+                v_now = vel * min(1.0, (sv.time - t_start + 0.5 * step_time) / t_acc)
+                for b in _UPPER:
+                    sv.set_body_velocity(b, velocity=(v_now, 0.0, 0.0))
                 sv.step(1)
                 disp += v_now * step_time
+                left -= 1
+            if left > 0:  # then run at vel: the rest of the record with one read-back
+                sv.step(left, check_interval=left)
+                disp += vel * step_time * left
             f, _ = sv.body_forces()
             tau_low = f[list(_LOWER), 0].sum() / self.area
             tau_up = -f[list(_UPPER), 0].sum() / self.area

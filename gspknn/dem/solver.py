@@ -1207,12 +1207,15 @@ class DemSolver:
 
     # ------------------------------------------------------------------ stepping
 
-    def step(self, n_steps: int = 1) -> None:
+    def step(self, n_steps: int = 1, check_interval: int | None = None) -> None:
         """Advance ``n_steps`` x ``substeps`` time steps, reading the guard back every
-        ``check_interval`` steps and at the end (``check``)."""
+        ``check_interval`` steps (None: the settings') and at the end (``check``)."""
         n = int(n_steps)
+        every = self.settings.check_interval if check_interval is None else int(check_interval)
+        if every < 1:
+            raise ValueError(f"check_interval must be >= 1, got {check_interval}")
         while n > 0:
-            m = min(n, self.settings.check_interval)
+            m = min(n, every)
             graph = self._graph(m) if self.graphs is not None else None
             if graph is not None:
                 wp.capture_launch(graph)
@@ -1263,7 +1266,7 @@ class DemSolver:
             raise SimulationUnstable(
                 "speed",
                 f"{flags[_FLAG_SPEED]} particles exceed {self.settings.max_speed} m/s "
-                f"(max {values[_VAL_SPEED]:.3g} m/s) at {t}",
+                f"(max {values[_VAL_SPEED]:.3g} m/s) at {t}; {self._fastest()}",
             )
         if not math.isfinite(ke) or ke > self.max_ke:
             raise SimulationUnstable(
@@ -1283,6 +1286,14 @@ class DemSolver:
                 f"since the last neighbour rebuild at {t}",
             )
         self.last_kinetic_energy = ke
+
+    def _fastest(self) -> str:
+        """Where the fastest grain is (read back only when a check fails)."""
+        v = self.velocities()
+        i = int(np.argmax((v * v).sum(1)))
+        xi = self.positions()[i]
+        where = ", ".join(f"{c:.4g}" for c in xi)
+        return f"the fastest, grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m"
 
     def contact_forces(self) -> ContactForces:
         """Contact forces and torques on every particle and body in the current state (no time
