@@ -384,3 +384,71 @@ def test_a_failed_capture_falls_back_to_direct_launches(monkeypatch: pytest.Monk
         s.step(20)
     assert s.graphs is None
     np.testing.assert_array_equal(s.positions(), ref.positions())
+
+
+def _lists(s: DemSolver) -> list[set[int]]:
+    nbr, cnt = s.nbr.numpy(), s.count.numpy()
+    return [set(nbr[: cnt[i], i].tolist()) for i in range(s.n)]
+
+
+def _brute_force_lists(s: DemSolver, half: bool) -> list[set[int]]:
+    x, r = s.positions().astype(np.float64), s.radii
+    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
+    near = d < r[:, None] + r[None, :] + s.skin
+    np.fill_diagonal(near, False)
+    if half:
+        near &= np.arange(s.n)[None, :] > np.arange(s.n)[:, None]
+    return [set(np.nonzero(row)[0].tolist()) for row in near]
+
+
+@pytest.mark.parametrize("mode", ["half", "full"])
+def test_the_cell_grid_finds_every_pair_within_the_skin(mode: str) -> None:
+    """The Verlet list from the cell grid holds exactly the pairs within r_i + r_j + skin, for
+    grains inside the initial extent and for grains moved far outside it (their cells wrap
+    into buckets that other cells use; the distance test keeps the strangers out)."""
+    settings = SolverSettings(gravity=(0, 0, 0), neighbour_list=mode)
+    s = bed(300, 0.24, seed=2, settings=settings)
+    x = s.positions().astype(np.float64)
+    x[:40] += (3.7, -5.1, 11.3)  # a cluster far outside the extent, still touching each other
+    x[40] += (-0.91, 0.0, 0.0)  # one straggler, alone
+    s.relocate_particles(x)
+    s._rebuild()
+    bodies = set(range(s.n, s.n + s.nb))
+    got = [nb - bodies for nb in _lists(s)]
+    want = _brute_force_lists(s, half=mode == "half")
+    assert got == want
+    assert sum(len(w) for w in want[:40]) > 25  # the far cluster's pairs are in it
+    assert not want[40]
+
+
+def test_the_cell_grid_lists_do_not_depend_on_the_bucket_count() -> None:
+    """Capping the buckets (distant cells then share them) leaves the lists, in order, as they
+    were: the candidates of a query are filtered by distance, and a query spans at most three
+    cells a side, which never share a bucket."""
+    import gspknn.dem.solver as solver_module
+
+    runs = []
+    for per_particle in (1000, 0.02):  # the extent's own cells; 4-8 a side
+        old = solver_module.CELLS_PER_PARTICLE
+        solver_module.CELLS_PER_PARTICLE = per_particle
+        try:
+            s = bed(300, 0.24, seed=2, settings=SolverSettings(gravity=(0, 0, 0)))
+        finally:
+            solver_module.CELLS_PER_PARTICLE = old
+        s._rebuild()
+        runs.append((s.cell_count.shape[0], s.nbr.numpy().copy(), s.count.numpy().copy()))
+    assert runs[1][0] <= 128 and 4 * runs[1][0] < runs[0][0]  # a few buckets, and many
+    np.testing.assert_array_equal(runs[0][2], runs[1][2])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_a_crowded_cell_stops_the_run() -> None:
+    """More grains in one cell than its bucket holds (here 30 piled into one spot) cannot be
+    listed, and the run stops instead of missing contacts."""
+    settings = SolverSettings(gravity=(0, 0, 0), neighbour_capacity=64)
+    s = bed(300, 0.24, seed=2, settings=settings)
+    x = s.positions().astype(np.float64)
+    x[:30] = x[0] + np.random.default_rng(0).uniform(0.0, 0.002, size=(30, 3))
+    s.relocate_particles(x)
+    with pytest.raises(NeighbourCapacityError, match="grid cell's 24 slots"):
+        s.step(1)

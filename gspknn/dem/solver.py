@@ -1,4 +1,4 @@
-"""DEM solver: Verlet neighbour lists over a ``wp.HashGrid``, symplectic Euler integration,
+"""DEM solver: Verlet neighbour lists over a cell grid, symplectic Euler integration,
 rigid bodies with prescribed (or load-controlled) motion, the time-step criterion and the
 blow-up guard.
 
@@ -54,13 +54,18 @@ wp.set_module_options({"enable_backward": False})
 
 C_CRIT = 0.5
 """Safety constant of the critical time step (see the module docstring)."""
+CELL_CAPACITY = 24
+"""Particles a bucket of the cell grid holds: a cell 2 r_max + skin wide holds about 3 grains
+of a settled bed and 8 at most of the smallest ones; a full bucket stops the run."""
+CELLS_PER_PARTICLE = 2
+"""Buckets of the cell grid per particle, at most (beyond, distant cells share buckets)."""
 
 BODY_KINDS = {"plane": int(BODY_PLANE), "box": int(BODY_BOX), "cylinder": int(BODY_CYLINDER)}
 
 # guard flags (int slots) and values (float slots)
 _FLAG_NONFINITE, _FLAG_SPEED, _FLAG_SKIN, _FLAG_OVERFLOW, _FLAG_REBUILD = 0, 1, 2, 3, 4
-_FLAG_BODY_SKIN = 5
-_FLAG_COUNT = 6
+_FLAG_BODY_SKIN, _FLAG_CELL_OVERFLOW = 5, 6
+_FLAG_COUNT = 7
 _VAL_SPEED, _VAL_DISP, _VAL_BODY_DISP, _VAL_COUNT = 0, 1, 2, 3
 # the packed status of a check (gather_status): flags, values, kinetic energy, rebuilds so far,
 # then each body's summed force and torque (6 per body)
@@ -223,9 +228,81 @@ class Body:
 # --------------------------------------------------------------------------- kernels
 
 
+@wp.func
+def cell_coord(v: float) -> int:
+    """Cell coordinate of a scaled position (floor, as ``wp.HashGrid``)."""
+    return int(wp.floor(v))
+
+
+@wp.func
+def cell_bucket(cx: int, cy: int, cz: int, dims: wp.vec3i) -> int:
+    """Bucket of a cell: the coordinates wrapped into the grid's dims (a spatial hash, as
+    ``wp.HashGrid``: any position has a bucket, and cells a grid apart share one)."""
+    bx = cx % dims[0]
+    by = cy % dims[1]
+    bz = cz % dims[2]
+    if bx < 0:
+        bx += dims[0]
+    if by < 0:
+        by += dims[1]
+    if bz < 0:
+        bz += dims[2]
+    return (bz * dims[1] + by) * dims[0] + bx
+
+
+@wp.kernel
+def clear_cells(cell_count: wp.array[wp.int32]):
+    cell_count[wp.tid()] = 0
+
+
+@wp.kernel
+def bin_particles(
+    x: wp.array[wp.vec3],
+    inv_cell: float,
+    dims: wp.vec3i,
+    cell_count: wp.array[wp.int32],
+    cell_items: wp.array2d[wp.int32],
+    flags: wp.array[wp.int32],
+):
+    """Drop each particle into its cell's bucket (slot order: the atomics')."""
+    i = wp.tid()
+    xi = x[i]
+    b = cell_bucket(
+        cell_coord(xi[0] * inv_cell),
+        cell_coord(xi[1] * inv_cell),
+        cell_coord(xi[2] * inv_cell),
+        dims,
+    )
+    slot = wp.atomic_add(cell_count, b, 1)
+    if slot < cell_items.shape[1]:
+        cell_items[b, slot] = i
+    else:
+        wp.atomic_add(flags, _FLAG_CELL_OVERFLOW, 1)
+
+
+@wp.kernel
+def sort_cells(cell_count: wp.array[wp.int32], cell_items: wp.array2d[wp.int32]):
+    """Each bucket's particles in ascending index (insertion sort of a few entries), so that
+    the neighbour lists do not depend on the order the atomics filled the buckets in."""
+    b = wp.tid()
+    m = wp.min(cell_count[b], cell_items.shape[1])
+    for k in range(1, m):
+        key = cell_items[b, k]
+        j = k - 1
+        while j >= 0:
+            if cell_items[b, j] <= key:
+                break
+            cell_items[b, j + 1] = cell_items[b, j]
+            j -= 1
+        cell_items[b, j + 1] = key
+
+
 @wp.kernel
 def build_neighbours(
-    grid: wp.uint64,
+    cell_count: wp.array[wp.int32],
+    cell_items: wp.array2d[wp.int32],
+    inv_cell: float,
+    dims: wp.vec3i,
     n_particles: int,
     n_bodies: int,
     x: wp.array[wp.vec3],
@@ -251,7 +328,13 @@ def build_neighbours(
 ):
     """Verlet list: particles with |x_i - x_j| < r_i + r_j + skin (only j > i when ``half``)
     and bodies closer than r_i + skin (+ adhesion gap); each history follows its neighbour
-    index from the old list."""
+    index from the old list.
+
+    The candidates are the buckets of the cells that the query box x_i +- (r_i + r_max + skin)
+    touches, visited x fastest, then y, then z, each bucket in ascending index: the order of a
+    ``wp.hash_grid_query`` over a ``wp.HashGrid`` of the same cell width (which the binning
+    replaces because its build sorts with scratch memory, which a conditional graph node may
+    not allocate). A cell is visited once per axis even when the box spans more of them."""
     i = wp.tid()
     xi = x[i]
     ri = radius[i]
@@ -259,22 +342,40 @@ def build_neighbours(
     c = int(0)  # noqa: UP018 (a Warp dynamic variable, counted in the loops)
     n_old = count_old[i]
     zero = wp.vec3(0.0)
-    query = wp.hash_grid_query(grid, xi, ri + r_max + skin)
-    for j in query:
-        if j > i or (j != i and half == 0):
-            cut = ri + radius[j] + skin
-            if wp.length_sq(x[j] - xi) < cut * cut:
-                if c < cap:
-                    nbr[c, i] = j
-                    h1 = zero
-                    h2 = zero
-                    for k in range(n_old):
-                        if nbr_old[k, i] == j:
-                            h1 = ht_old[k, i]
-                            h2 = hr_old[k, i]
-                    ht[c, i] = h1
-                    hr[c, i] = h2
-                c += 1
+    reach = ri + r_max + skin
+    lo = wp.vec3i(
+        cell_coord((xi[0] - reach) * inv_cell),
+        cell_coord((xi[1] - reach) * inv_cell),
+        cell_coord((xi[2] - reach) * inv_cell),
+    )
+    hi = wp.vec3i(
+        cell_coord((xi[0] + reach) * inv_cell),
+        cell_coord((xi[1] + reach) * inv_cell),
+        cell_coord((xi[2] + reach) * inv_cell),
+    )
+    for a in range(3):
+        if hi[a] - lo[a] >= dims[a]:
+            hi[a] = lo[a] + dims[a] - 1
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            for cx in range(lo[0], hi[0] + 1):
+                b = cell_bucket(cx, cy, cz, dims)
+                for s in range(wp.min(cell_count[b], cell_items.shape[1])):
+                    j = cell_items[b, s]
+                    if j > i or (j != i and half == 0):
+                        cut = ri + radius[j] + skin
+                        if wp.length_sq(x[j] - xi) < cut * cut:
+                            if c < cap:
+                                nbr[c, i] = j
+                                h1 = zero
+                                h2 = zero
+                                for k in range(n_old):
+                                    if nbr_old[k, i] == j:
+                                        h1 = ht_old[k, i]
+                                        h2 = hr_old[k, i]
+                                ht[c, i] = h1
+                                hr[c, i] = h2
+                            c += 1
     for b in range(n_bodies):
         dist, nrm, cp = body_closest(body_kind[b], body_x[b], body_q[b], body_dims[b], xi)
         cut = ri + skin + body_adhesion[b] * ADHESION_RANGE * ri
@@ -681,11 +782,18 @@ class DemSolver:
             self._need = wp.full(1, 1, dtype=wp.int32)  # a rebuild before the next step
             self._rebuilds = wp.zeros(1, dtype=wp.int32)
             self._alloc_bodies()
+            # the cell grid: the particles' extent plus margins, wrapped beyond it (a spatial
+            # hash); at most about CELLS_PER_PARTICLE buckets per particle, at least 4 a side
             lo, hi = x0.min(axis=0), x0.max(axis=0)
             extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
-            dims = [int(min(256, max(1, math.ceil(e / self.cell)))) for e in extent]
-            self.grid = wp.HashGrid(*dims)
-            self.grid.reserve(n)
+            dims = np.array([min(256, max(4, math.ceil(e / self.cell))) for e in extent])
+            budget = max(64, CELLS_PER_PARTICLE * n)
+            if dims.prod() > budget:
+                dims = np.maximum(4, np.floor(dims * (budget / dims.prod()) ** (1 / 3)))
+            self.cell_dims = wp.vec3i(*(int(d) for d in dims))
+            self.inv_cell = float(np.float32(1.0) / np.float32(self.cell))
+            self.cell_count = wp.zeros(int(dims.prod()), dtype=wp.int32)
+            self.cell_items = wp.full((int(dims.prod()), CELL_CAPACITY), -1, dtype=wp.int32)
         self.set_micro(micro)
         self._record_launches()
         # graphs of m steps (by m); None: the launches run directly
@@ -767,11 +875,39 @@ class DemSolver:
     def _record_launches(self) -> None:
         """Pre-pack the launches (replayed without argument packing)."""
         dev = self.device
+        n_cells = self.cell_count.shape[0]
+        self._launch_clear_cells = wp.launch(
+            clear_cells, dim=n_cells, inputs=[self.cell_count], device=dev, record_cmd=True
+        )
+        self._launch_bin = wp.launch(
+            bin_particles,
+            dim=self.n,
+            inputs=[
+                self.x,
+                self.inv_cell,
+                self.cell_dims,
+                self.cell_count,
+                self.cell_items,
+                self.flags,
+            ],
+            device=dev,
+            record_cmd=True,
+        )
+        self._launch_sort_cells = wp.launch(
+            sort_cells,
+            dim=n_cells,
+            inputs=[self.cell_count, self.cell_items],
+            device=dev,
+            record_cmd=True,
+        )
         self._launch_build = wp.launch(
             build_neighbours,
             dim=self.n,
             inputs=[
-                self.grid.id,
+                self.cell_count,
+                self.cell_items,
+                self.inv_cell,
+                self.cell_dims,
                 self.n,
                 self.nb,
                 self.x,
@@ -958,9 +1094,12 @@ class DemSolver:
         )
 
     def _rebuild(self) -> None:
-        """Hash grid and Verlet list from the current positions; each history follows its pair
-        into the new list. Device work only (it runs as a conditional branch in a graph)."""
-        self.grid.build(self.x, self.cell)
+        """Cell grid and Verlet list from the current positions; each history follows its pair
+        into the new list. Kernels only, no allocation (it runs as a conditional branch of a
+        graph, where CUDA allows no memory nodes)."""
+        self._launch_clear_cells.launch()
+        self._launch_bin.launch()
+        self._launch_sort_cells.launch()
         self._launch_build.launch()
         self._launch_adopt.launch()
         self._launch_finish.launch()
@@ -1257,6 +1396,12 @@ class DemSolver:
             raise SimulationUnstable(
                 "non-finite", f"{flags[_FLAG_NONFINITE]} particles have NaN/inf state at {t}"
             )
+        if flags[_FLAG_CELL_OVERFLOW] > 0:
+            raise NeighbourCapacityError(
+                f"{flags[_FLAG_CELL_OVERFLOW]} particles found their grid cell's "
+                f"{CELL_CAPACITY} slots full at {t}: grains packed far denser than a granular "
+                "bed, or many outside the initial extent (they share buckets)"
+            )
         if flags[_FLAG_OVERFLOW] > 0:
             raise NeighbourCapacityError(
                 f"{flags[_FLAG_OVERFLOW]} particles exceed {self.capacity} "
@@ -1351,8 +1496,8 @@ class DemSolver:
         arrays += [self.inv_mass, self.inv_inertia, self.energy]
         arrays += [self.nbr, self.count, self.ht, self.hr]
         arrays += [self._nbr_new, self._count_new, self._ht_new, self._hr_new]
+        arrays += [self.cell_count, self.cell_items]
         total = sum(a.size * wp.types.type_size_in_bytes(a.dtype) for a in arrays)
-        total += 2 * 4 * self.n  # hash grid point ids and cell ids
         return total / self.n
 
     def _state_arrays(self) -> dict[str, wp.array]:
