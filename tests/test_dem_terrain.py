@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gspknn.cosim import CosimSettings
-from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings
+from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings, wheel_clearance
 from gspknn.cosim.run import simulate
 from gspknn.cosim.terrains import (
     BekkerSoil,
@@ -137,6 +137,47 @@ def test_loaded_wheel_sinks_like_bekker_wong() -> None:
     print(f"DEM sinkage {1e3 * z_dem:.1f} mm, Bekker-Wong {1e3 * z_bw:.1f} mm, ratio {ratio:.2f}")
     assert abs(fz - load) / load < 0.1
     assert 0.25 < ratio < 4.0
+
+
+def _gap_to_wheel(x: np.ndarray, r: np.ndarray, centre: np.ndarray, g: WheelGeometry) -> float:
+    """Smallest surface gap between the spheres and a solid cylinder (axis along y)."""
+    d = x - centre
+    rho = np.hypot(d[:, 0], d[:, 2])
+    e = np.maximum(np.abs(d[:, 1]) - 0.5 * g.width, 0.0)
+    dist = np.hypot(np.maximum(rho - g.radius, 0.0), e)  # to the solid cylinder
+    return float((dist - r).min())
+
+
+def test_wheel_clearance_of_single_spheres() -> None:
+    """Closed forms: a sphere under the axis, one off to the side of the tyre, one beyond."""
+    g = WheelGeometry(0.4, 0.2)
+    one = np.array([0.02])
+    under = wheel_clearance(np.array([[0.0, 0.0, -0.01]]), one, (0.0, 0.0), g)
+    assert under == pytest.approx(-0.01 + 0.42)
+    # ahead by dx: sqrt((R + r)^2 - dx^2) above the sphere
+    ahead = wheel_clearance(np.array([[0.1, 0.0, 0.0]]), one, (0.0, 0.0), g)
+    assert ahead == pytest.approx(math.sqrt(0.42**2 - 0.1**2))
+    # 1 cm beyond the tyre's side: the rim edge reaches it within sqrt(r^2 - e^2)
+    side = wheel_clearance(np.array([[0.0, 0.11, 0.0]]), one, (0.0, 0.0), g)
+    assert side == pytest.approx(0.4 + math.sqrt(0.02**2 - 0.01**2))
+    assert wheel_clearance(np.array([[0.0, 0.125, 0.0]]), one, (0.0, 0.0), g) == -math.inf
+
+
+def test_the_wheel_is_set_down_touching_the_bed_not_in_it() -> None:
+    """Grains of the settled bed stand out of its mean surface (z = 0) by up to a radius; the
+    rest height lifts the wheel onto the highest one under the tyre, so that no grain starts
+    inside it (a wheel set into a grain 13 mm deep flung it out at 70 m/s at the first step)."""
+    fine = DemTerrainSettings(**{**SMALL.to_dict(), "radius": 0.015})
+    t = DemTerrain(GEOM, MICRO, 0.0, fine, dt=fine.exchange_dt, n_wheels=1, seed=2)
+    x, r, _ = t._settled_bed()
+    centre = np.array([fine.behind, 0.5 * t.width, GEOM.radius])
+    assert _gap_to_wheel(x, r, centre, GEOM) < -1e-3  # at the radius the tyre cuts a grain
+    z0 = t.rest_height(1000.0)
+    assert z0 > GEOM.radius
+    centre[2] = z0
+    assert _gap_to_wheel(x, r, centre, GEOM) == pytest.approx(0.0, abs=1e-9)  # it touches one
+    t.contact(_kin(fine.behind, z0, 0.0, 0.0, 0.0))  # the bed it was set on is the one built
+    np.testing.assert_array_equal(t._template_r, r[x[:, 0] >= fine.patch_length - fine.shift])
 
 
 def test_symmetric_pair_mirrors_one_patch() -> None:

@@ -144,6 +144,26 @@ class DemTerrainSettings:
         return asdict(self)
 
 
+def wheel_clearance(
+    x: np.ndarray, r: np.ndarray, centre: tuple[float, float], geometry: WheelGeometry
+) -> float:
+    """Lowest height of the centre of a wheel (a cylinder, axis along y, over (x, y) = centre)
+    that no sphere of the bed (centres x, radii r) overlaps; -inf if none is under it.
+
+    A sphere at a lateral distance e = |y - y_c| - w/2 beyond the tyre's side reaches the rim
+    edge only within r_e = sqrt(r^2 - e^2); under the tread r_e = r. It is clear of the wheel
+    once the axis is sqrt((R + r_e)^2 - dx^2) above it.
+    """
+    R, hw = geometry.radius, 0.5 * geometry.width
+    e = np.maximum(np.abs(x[:, 1] - centre[1]) - hw, 0.0)
+    r_e = np.sqrt(np.maximum(r * r - e * e, 0.0))
+    reach = (R + r_e) ** 2 - (x[:, 0] - centre[0]) ** 2
+    under = (e < r) & (reach > 0.0)
+    if not under.any():
+        return -math.inf
+    return float((x[under, 2] + np.sqrt(reach[under])).max())
+
+
 def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:
     """(n, 3, 3) rotation matrices -> (n, 4) unit quaternions (x, y, z, w), w >= 0.
 
@@ -249,6 +269,7 @@ class DemTerrain:
         self._force: np.ndarray | None = None  # mean grain force on each wheel, last step
         self._torque: np.ndarray | None = None
         self._template: np.ndarray | None = None
+        self._bed_cache: tuple[np.ndarray, np.ndarray, float] | None = None
         self._rng = np.random.default_rng([self.seed, 41])
         self._exchanges = 0
         self._scan_every = max(1, round(_SCAN_INTERVAL / self.dt_exchange))
@@ -263,9 +284,15 @@ class DemTerrain:
     # ------------------------------------------------------------------ the Terrain contract
 
     def rest_height(self, load: float) -> float:
-        """The wheel starts touching the settled surface (z = 0) and sinks under its load in
-        the first instants of the run."""
-        return self.geometry.radius
+        """The wheel starts touching the settled bed and sinks under its load in the first
+        instants of the run: its centre is at the radius above the surface (z = 0, the bed's
+        mean height), or higher where a grain under the tyre stands out of the surface
+        (``wheel_clearance``). A wheel set down into a grain would throw it out of the bed at
+        tens of m/s at the first step."""
+        x, r, _ = self._settled_bed()
+        st = self.settings
+        centre = (st.behind, 0.5 * self.width)
+        return max(self.geometry.radius, wheel_clearance(x, r, centre, self.geometry))
 
     def contact(self, wheels: WheelKinematics) -> WheelWrench:
         """The mean particle force and torque on each wheel over the last exchange step (at
@@ -368,6 +395,12 @@ class DemTerrain:
     def _offsets(self) -> np.ndarray:
         return np.array([p.offset for p in self.patches])
 
+    def _settled_bed(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The settled bed of every patch (``_bed``), settled once."""
+        if self._bed_cache is None:
+            self._bed_cache = self._bed()
+        return self._bed_cache
+
     def _bed(self) -> tuple[np.ndarray, np.ndarray, float]:
         """One settled bed in the local frame x in [0, L], y in [0, W], surface at z = 0, and
         its depth (the floor at z = -depth)."""
@@ -403,7 +436,7 @@ class DemTerrain:
         t0 = time.perf_counter()
         st = self.settings
         L, W = st.patch_length, self.width
-        x_bed, r_bed, depth = self._bed()
+        x_bed, r_bed, depth = self._settled_bed()
         self.bed_depth = depth
         gap = 0.5  # m between patches in the solver's frame
         xs, rs, bodies, patches = [], [], [], []
