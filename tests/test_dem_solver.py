@@ -365,21 +365,31 @@ def test_half_list_holds_a_crowded_particle() -> None:
         small.check()
 
 
-def test_a_failed_capture_falls_back_to_direct_launches(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A graph capture that fails (a CUDA driver refusing a conditional node, say) warns and
-    steps with direct launches, with the same result."""
+@pytest.mark.parametrize("where", ["capture", "first launch"])
+def test_a_failed_capture_falls_back_to_direct_launches(
+    monkeypatch: pytest.MonkeyPatch, where: str
+) -> None:
+    """A graph that fails to capture (a driver without conditional nodes, say) or to
+    instantiate at its first launch (CUDA refusing what a conditional node holds, as an H100
+    did with a memory node in it) warns and steps with direct launches, with the same result."""
     import gspknn.dem.solver as solver_module
 
     class Refused:
         def __init__(self, *args: object, **kwargs: object) -> None:
             raise RuntimeError("conditional graph nodes are not supported")
 
+    def refused_launch(graph: object, *args: object, **kwargs: object) -> None:
+        raise RuntimeError("Graph creation error: Warp CUDA error 1: invalid argument")
+
     ref = bed(300, 0.24, seed=5, settings=SolverSettings(substeps=30, check_interval=7))
     ref.step(20)
     s = bed(
         300, 0.24, seed=5, settings=SolverSettings(substeps=30, check_interval=7, use_graphs=True)
     )
-    monkeypatch.setattr(solver_module.wp, "ScopedCapture", Refused)
+    if where == "capture":
+        monkeypatch.setattr(solver_module.wp, "ScopedCapture", Refused)
+    else:
+        monkeypatch.setattr(solver_module.wp, "capture_launch", refused_launch)
     with pytest.warns(RuntimeWarning, match="graph capture failed"):
         s.step(20)
     assert s.graphs is None

@@ -1130,25 +1130,35 @@ class DemSolver:
             self._launch_guard.launch()
             self._launch_schedule[1].launch()
 
-    def _graph(self, m: int) -> Any:
-        """The graph of ``m`` steps, captured at its first use; None (and direct launches from
-        then on, with a warning) if the capture fails. Nothing runs during a capture."""
+    def _run_steps(self, m: int) -> None:
+        """``m`` steps: their graph (captured at its first use) or direct launches. A graph
+        that fails to capture, or to instantiate at its first launch (where CUDA checks what a
+        conditional node holds), warns, and the steps run as direct launches from then on.
+        Nothing runs during a capture, nor in a launch that fails to instantiate."""
+        if self.graphs is None:
+            self._steps(m)
+            return
         graph = self.graphs.get(m)
-        if graph is None:
-            try:
+        fresh = graph is None
+        try:
+            if fresh:
                 with wp.ScopedCapture(device=self.device) as cap:
                     self._steps(m)
-            except RuntimeError as err:
-                warnings.warn(
-                    f"DEM solver: graph capture failed on {self.device} ({err}); "
-                    "stepping with direct launches",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-                self.graphs = None
-                return None
-            graph = self.graphs[m] = cap.graph
-        return graph
+                graph = cap.graph
+            wp.capture_launch(graph)
+        except RuntimeError as err:
+            if not fresh:
+                raise
+            warnings.warn(
+                f"DEM solver: graph capture failed on {self.device} ({err}); "
+                "stepping with direct launches",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            self.graphs = None
+            self._steps(m)
+            return
+        self.graphs[m] = graph
 
     # ------------------------------------------------------------------ parameters and bodies
 
@@ -1355,11 +1365,7 @@ class DemSolver:
             raise ValueError(f"check_interval must be >= 1, got {check_interval}")
         while n > 0:
             m = min(n, every)
-            graph = self._graph(m) if self.graphs is not None else None
-            if graph is not None:
-                wp.capture_launch(graph)
-            else:
-                self._steps(m)
+            self._run_steps(m)
             self.n_steps += m
             self.time += m * self.substeps * self.dt
             if self.nb > 0:
