@@ -4,7 +4,7 @@ blow-up guard.
 
 One step runs ``substeps`` x (contact forces, particle integration, body update) and then the
 guard, all on the device. The guard flags non-finite states, speeding grains and skin overruns,
-and it schedules a neighbour rebuild (a fresh hash grid and Verlet list, with its skin) on the
+and it schedules a neighbour rebuild (a fresh cell grid and Verlet list, with its skin) on the
 device whenever a particle or body has used ``rebuild_fraction`` of its skin budget; the rebuild
 runs before the next step as a conditional branch. The host reads the guard's status back once
 every ``check_interval`` steps and raises what it flagged, so a step never waits on the host.
