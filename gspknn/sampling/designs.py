@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.stats import qmc
 
 from gspknn.config import SIMULATOR_VERSION, content_hash
 from gspknn.sampling.gaussian import (
@@ -136,6 +135,9 @@ def sliced_lhs(
     of whole slices, has exactly one point in every coarse stratum per slice. The smallest
     design is itself an exact Latin hypercube when it equals m.
     """
+    from scipy.stats import qmc  # imported here (0.5 s): every co-simulation job imports
+    # this module, for terrain_id
+
     m = reduce(math.gcd, sizes)
     t = max(sizes) // m
     if m < min(sizes):
@@ -155,6 +157,8 @@ def _scale(u: NDArray[np.float64], sampling: dict[str, Any]) -> pd.DataFrame:
     dom = sampling["domain"]
     lo = np.array([dom["c_kpa"][0], dom["phi_deg"][0], sampling["slope_deg"][0]])
     hi = np.array([dom["c_kpa"][1], dom["phi_deg"][1], sampling["slope_deg"][1]])
+    from scipy.stats import qmc
+
     x = qmc.scale(u, lo, hi)
     return pd.DataFrame({"c_kpa": x[:, 0], "phi_deg": x[:, 1], "slope_deg": x[:, 2]})
 
