@@ -7,7 +7,7 @@ then timed in two regimes:
 
 * ``static``: the bed at rest, neighbour list rebuilt only when the skin is used up (as in the
   consolidation and quasi-static shear phases);
-* ``rebuild``: the Verlet list and hash grid rebuilt before every step of ``--substeps``
+* ``rebuild``: the Verlet list and cell grid rebuilt before every step of ``--substeps``
   substeps (a lower bound, for fast granular flow).
 
 Throughput is given per wall second and, for CPU runs on shared machines, per CPU second of
