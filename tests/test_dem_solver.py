@@ -462,3 +462,20 @@ def test_a_crowded_cell_stops_the_run() -> None:
     s.relocate_particles(x)
     with pytest.raises(NeighbourCapacityError, match="grid cell's 24 slots"):
         s.step(1)
+
+
+def test_the_kernels_compile_for_cuda(tmp_path) -> None:
+    """The DEM kernels generate CUDA code that NVRTC compiles (PTX for an H100, sm_90): the
+    CUDA path's code, checked where no GPU is (Warp's wheel carries NVRTC)."""
+    import warp as wp
+
+    import gspknn.dem.contact as contact_module
+    import gspknn.dem.solver as solver_module
+
+    ptx = []
+    for module in (solver_module, contact_module):
+        (path,) = wp.compile_aot_module(module, arch=90, module_dir=tmp_path, use_ptx=True)
+        ptx.append(path.read_bytes())
+    for kernel in ("bin_particles", "sort_cells", "build_neighbours", "schedule_rebuild"):
+        assert f".entry {kernel}_".encode() in ptx[0]
+    assert b".entry contact_forces_" in ptx[1]
