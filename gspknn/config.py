@@ -24,6 +24,12 @@ SCHEMA_RESOURCE = "schemas/config.schema.yaml"
 #: that alters them: bump it with any such change.
 SIMULATOR_VERSION = "2026.12-2"
 
+#: Version of the DEM terrain model (grains, patches, how a wheel is set down). It enters only
+#: the ids of DEM runs, so a change to the DEM terrain alone reruns the DEM co-simulations and
+#: keeps the rigid and Bekker-Wong ones. 2026.12-1: the wheel is set down touching the highest
+#: grain under its tyre (before: at one radius above the bed's mean surface, often in a grain).
+DEM_TERRAIN_VERSION = "2026.12-1"
+
 
 class ConfigError(ValueError):
     """A configuration value of the wrong type, out of range, or inconsistent with another."""

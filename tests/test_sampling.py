@@ -214,6 +214,17 @@ def test_terrain_id_changes_with_the_simulator_version(monkeypatch) -> None:
     assert terrain_id(7.6, 32.8, 12.0, sim) != before
 
 
+def test_the_dem_terrain_version_reruns_dem_runs_only(monkeypatch) -> None:
+    import gspknn.sampling.designs as designs_module
+
+    dem = {"terrain": "dem", "settings": {}, "dem": {}}
+    bekker = {"terrain": "bekker", "settings": {}, "dem": {}}
+    a, b = terrain_id(7.6, 32.8, 12.0, dem), terrain_id(7.6, 32.8, 12.0, bekker)
+    monkeypatch.setattr(designs_module, "DEM_TERRAIN_VERSION", "next")
+    assert terrain_id(7.6, 32.8, 12.0, dem) != a
+    assert terrain_id(7.6, 32.8, 12.0, bekker) == b
+
+
 def test_dem_ids_follow_the_dem_defaults_and_bekker_ids_do_not(monkeypatch) -> None:
     """A DEM run's id covers its DEM settings with their defaults resolved: writing out a
     default keeps the id, and a changed default (a protocol change) gives new DEM ids, while

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from gspknn.config import SIMULATOR_VERSION, content_hash
+from gspknn.config import DEM_TERRAIN_VERSION, SIMULATOR_VERSION, content_hash
 from gspknn.sampling.gaussian import (
     apportion,
     fit_soil_gaussians,
@@ -65,7 +65,8 @@ def simulator_key(cosim: dict[str, Any]) -> dict[str, Any]:
 
 def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[str, Any]) -> str:
     """Stable content id of a terrain: hash of (c, phi, slope), the simulator settings and
-    :data:`gspknn.config.SIMULATOR_VERSION` (the version of the models that simulate it).
+    :data:`gspknn.config.SIMULATOR_VERSION` (the version of the models that simulate it; for
+    a DEM run also :data:`gspknn.config.DEM_TERRAIN_VERSION`).
 
     Parameters are rounded to 10 significant digits first, so an id does not hinge on the
     last bit of a float. The DEM fidelity section (``dem``) enters only the ids of DEM runs: a
@@ -77,6 +78,8 @@ def terrain_id(c_kpa: float, phi_deg: float, slope_deg: float, simulator: dict[s
         for k, v in (("c_kpa", c_kpa), ("phi_deg", phi_deg), ("slope_deg", slope_deg))
     }
     key = {"physics": physics, "simulator": simulator, "version": SIMULATOR_VERSION}
+    if simulator.get("terrain") == "dem":
+        key["dem_version"] = DEM_TERRAIN_VERSION
     return "t" + content_hash(key)
 
 
