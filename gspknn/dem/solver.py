@@ -332,9 +332,11 @@ def build_neighbours(
 
     The candidates are the buckets of the cells that the query box x_i +- (r_i + r_max + skin)
     touches, visited x fastest, then y, then z, each bucket in ascending index: the order of a
-    ``wp.hash_grid_query`` over a ``wp.HashGrid`` of the same cell width (which the binning
-    replaces because its build sorts with scratch memory, which a conditional graph node may
-    not allocate). A cell is visited once per axis even when the box spans more of them."""
+    ``wp.hash_grid_query`` over a ``wp.HashGrid`` of the same cell width, which the binning
+    replaces: with the hash grid's build (a sort with scratch memory) in the conditional
+    rebuild node, the graph failed to instantiate on an H100, the error CUDA gives for a
+    memory node in a conditional body. A cell is visited once per axis even when the box
+    spans more of them."""
     i = wp.tid()
     xi = x[i]
     ri = radius[i]
