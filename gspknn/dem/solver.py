@@ -235,6 +235,14 @@ def cell_coord(v: float) -> int:
 
 
 @wp.func
+def cell_of(p: wp.vec3, inv_cell: float) -> wp.vec3i:
+    """Cell coordinates of a position."""
+    return wp.vec3i(
+        cell_coord(p[0] * inv_cell), cell_coord(p[1] * inv_cell), cell_coord(p[2] * inv_cell)
+    )
+
+
+@wp.func
 def cell_bucket(cx: int, cy: int, cz: int, dims: wp.vec3i) -> int:
     """Bucket of a cell: the coordinates wrapped into the grid's dims (a spatial hash, as
     ``wp.HashGrid``: any position has a bucket, and cells a grid apart share one)."""
@@ -266,13 +274,8 @@ def bin_particles(
 ):
     """Drop each particle into its cell's bucket (slot order: the atomics')."""
     i = wp.tid()
-    xi = x[i]
-    b = cell_bucket(
-        cell_coord(xi[0] * inv_cell),
-        cell_coord(xi[1] * inv_cell),
-        cell_coord(xi[2] * inv_cell),
-        dims,
-    )
+    c = cell_of(x[i], inv_cell)
+    b = cell_bucket(c[0], c[1], c[2], dims)
     slot = wp.atomic_add(cell_count, b, 1)
     if slot < cell_items.shape[1]:
         cell_items[b, slot] = i
@@ -295,6 +298,34 @@ def sort_cells(cell_count: wp.array[wp.int32], cell_items: wp.array2d[wp.int32])
             cell_items[b, j + 1] = cell_items[b, j]
             j -= 1
         cell_items[b, j + 1] = key
+
+
+@wp.func
+def list_neighbour(
+    i: int,
+    j: int,
+    c: int,
+    n_old: int,
+    nbr_old: wp.array2d[wp.int32],
+    ht_old: wp.array2d[wp.vec3],
+    hr_old: wp.array2d[wp.vec3],
+    nbr: wp.array2d[wp.int32],
+    ht: wp.array2d[wp.vec3],
+    hr: wp.array2d[wp.vec3],
+) -> int:
+    """Put neighbour j into slot c of particle i's new list (if the list has room), with the
+    histories its pair had in the old list (zero for a new pair); returns c + 1."""
+    if c < nbr.shape[0]:
+        nbr[c, i] = j
+        h1 = wp.vec3(0.0)
+        h2 = wp.vec3(0.0)
+        for k in range(n_old):
+            if nbr_old[k, i] == j:
+                h1 = ht_old[k, i]
+                h2 = hr_old[k, i]
+        ht[c, i] = h1
+        hr[c, i] = h2
+    return c + 1
 
 
 @wp.kernel
@@ -343,18 +374,9 @@ def build_neighbours(
     cap = nbr.shape[0]
     c = int(0)  # noqa: UP018 (a Warp dynamic variable, counted in the loops)
     n_old = count_old[i]
-    zero = wp.vec3(0.0)
-    reach = ri + r_max + skin
-    lo = wp.vec3i(
-        cell_coord((xi[0] - reach) * inv_cell),
-        cell_coord((xi[1] - reach) * inv_cell),
-        cell_coord((xi[2] - reach) * inv_cell),
-    )
-    hi = wp.vec3i(
-        cell_coord((xi[0] + reach) * inv_cell),
-        cell_coord((xi[1] + reach) * inv_cell),
-        cell_coord((xi[2] + reach) * inv_cell),
-    )
+    reach = wp.vec3(ri + r_max + skin)
+    lo = cell_of(xi - reach, inv_cell)
+    hi = cell_of(xi + reach, inv_cell)
     for a in range(3):
         if hi[a] - lo[a] >= dims[a]:
             hi[a] = lo[a] + dims[a] - 1
@@ -367,33 +389,13 @@ def build_neighbours(
                     if j > i or (j != i and half == 0):
                         cut = ri + radius[j] + skin
                         if wp.length_sq(x[j] - xi) < cut * cut:
-                            if c < cap:
-                                nbr[c, i] = j
-                                h1 = zero
-                                h2 = zero
-                                for k in range(n_old):
-                                    if nbr_old[k, i] == j:
-                                        h1 = ht_old[k, i]
-                                        h2 = hr_old[k, i]
-                                ht[c, i] = h1
-                                hr[c, i] = h2
-                            c += 1
+                            c = list_neighbour(i, j, c, n_old, nbr_old, ht_old, hr_old, nbr, ht, hr)
     for b in range(n_bodies):
         dist, nrm, cp = body_closest(body_kind[b], body_x[b], body_q[b], body_dims[b], xi)
         cut = ri + skin + body_adhesion[b] * ADHESION_RANGE * ri
         if dist < cut:
-            if c < cap:
-                jb = n_particles + b
-                nbr[c, i] = jb
-                h1 = zero
-                h2 = zero
-                for k in range(n_old):
-                    if nbr_old[k, i] == jb:
-                        h1 = ht_old[k, i]
-                        h2 = hr_old[k, i]
-                ht[c, i] = h1
-                hr[c, i] = h2
-            c += 1
+            jb = n_particles + b
+            c = list_neighbour(i, jb, c, n_old, nbr_old, ht_old, hr_old, nbr, ht, hr)
     if c > cap:
         wp.atomic_add(flags, _FLAG_OVERFLOW, 1)
         c = cap
