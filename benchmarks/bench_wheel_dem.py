@@ -3,6 +3,9 @@ HMMWV wheel under a constant load, towed at a constant speed with a prescribed s
 sink; prints the sinkage, the drawbar-pull coefficient DP/W, the driving torque and its split
 into gross traction T / (R W) and motion resistance T / (R W) - DP/W over the second half of
 the run, beside Wong-Reece's at the sinkage where it carries the same load, and the wall time.
+``K_eq`` is the Janosi-Hanamoto shear modulus with which Wong-Reece would give the DEM wheel's
+driving torque at that slip (the soil's own is 6 mm): how fast the grains mobilise their
+strength under the wheel, in Wong-Reece's terms.
 
     python benchmarks/bench_wheel_dem.py --slips 0 0.2 0.5
     python benchmarks/bench_wheel_dem.py --slips 0.2 --speed 2 5 10
@@ -30,6 +33,7 @@ coarse grains:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -57,6 +61,34 @@ C_KPA, PHI_DEG = 12.3, 44.3
 def _rot_y(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]])
+
+
+def wr_torque(k: float, slip: float, load: float, geom: WheelGeometry, soil: BekkerSoil) -> float:
+    """Wong-Reece driving torque (N m) at the sinkage that carries ``load``, with the shear
+    modulus set to ``k`` (m)."""
+    soil = dataclasses.replace(soil, shear_modulus=k)
+    s = np.array([slip])
+
+    def wr(z: float) -> dict:
+        return wong_reece(np.array([z]), s, geom.radius, geom.width, soil)
+
+    z = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-6, 0.9 * geom.radius)
+    return float(wr(z)["T"][0])
+
+
+def equivalent_shear_modulus(
+    torque: float, slip: float, load: float, geom: WheelGeometry, soil: BekkerSoil
+) -> float:
+    """The Janosi-Hanamoto shear modulus K (m) with which Wong-Reece gives ``torque`` at this
+    slip and load: how fast the DEM wheel mobilises the soil's strength, in Wong-Reece's terms
+    (the soil's K is 6 mm). NaN where no K in 0.1 mm-1 m reaches the torque (Wong-Reece's
+    torque falls as K grows)."""
+    lo, hi = 1e-4, 1.0
+    f_lo = wr_torque(lo, slip, load, geom, soil) - torque
+    f_hi = wr_torque(hi, slip, load, geom, soil) - torque
+    if slip <= 0.0 or f_lo * f_hi > 0.0:
+        return math.nan
+    return brentq(lambda k: wr_torque(k, slip, load, geom, soil) - torque, lo, hi, xtol=1e-5)
 
 
 def run(
@@ -97,13 +129,15 @@ def run(
         return wong_reece(np.array([zz]), np.array([slip]), geom.radius, geom.width, soil)
 
     z_wr = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-6, 0.9 * geom.radius)
+    torque = -late[:, 3].mean()
     s = terr.stats
     return {
         "slip": slip,
         "sinkage_mm": 1e3 * late[:, 0].mean(),
         "dp_w": late[:, 1].mean() / load,
         "fz_w": late[:, 2].mean() / load,
-        "torque": -late[:, 3].mean(),
+        "torque": torque,
+        "k_eq_mm": 1e3 * equivalent_shear_modulus(torque, slip, load, geom, soil),
         "wr_sinkage_mm": 1e3 * z_wr,
         "wr_dp_w": wr(z_wr)["DP"][0] / load,
         "wr_torque": wr(z_wr)["T"][0],
@@ -138,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"soil c = {C_KPA} kPa, phi = {PHI_DEG} deg; load {args.load:.0f} N; dem {dem}")
     print(f"micro {micro}; gravity on the grains {args.gravity} m/s^2")
     print("speed slip  sinkage_mm  DP/W    torque_Nm  T/RW   MR/W | WR: sinkage_mm  DP/W", end="")
-    print("    torque_Nm  T/RW   MR/W | grains  wall_s")
+    print("    torque_Nm  T/RW   MR/W | K_eq_mm | grains  wall_s")
     radius = HMMWVParams().tire_radius
     for speed in args.speed:
         for slip in args.slips:
@@ -152,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"  {r['torque']:9.0f}  {gross:+.2f}  {gross - r['dp_w']:+.2f} |"
                 f"     {r['wr_sinkage_mm']:10.1f}  {r['wr_dp_w']:+.3f}  {r['wr_torque']:9.0f}"
                 f"  {gross_wr:+.2f}  {gross_wr - r['wr_dp_w']:+.2f} |"
+                f" {r['k_eq_mm']:7.1f} |"
                 f" {r['grains']:6d}  {r['wall_s']:6.1f}  ({r['psteps']:.2e} particle-steps/s,"
                 f" {r['device']})",
                 flush=True,
