@@ -33,7 +33,6 @@ coarse grains:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import os
@@ -49,7 +48,13 @@ from scipy.optimize import brentq  # noqa: E402
 
 from gspknn.cosim import dem_terrain  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
-from gspknn.cosim.terrains import BekkerSoil, WheelGeometry, WheelKinematics, wong_reece  # noqa: E402
+from gspknn.cosim.terrains import (  # noqa: E402
+    BekkerSoil,
+    WheelGeometry,
+    WheelKinematics,
+    equivalent_shear_modulus,
+    wong_reece,
+)
 from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
 
@@ -61,34 +66,6 @@ C_KPA, PHI_DEG = 12.3, 44.3
 def _rot_y(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]])
-
-
-def wr_torque(k: float, slip: float, load: float, geom: WheelGeometry, soil: BekkerSoil) -> float:
-    """Wong-Reece driving torque (N m) at the sinkage that carries ``load``, with the shear
-    modulus set to ``k`` (m)."""
-    soil = dataclasses.replace(soil, shear_modulus=k)
-    s = np.array([slip])
-
-    def wr(z: float) -> dict:
-        return wong_reece(np.array([z]), s, geom.radius, geom.width, soil)
-
-    z = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-6, 0.9 * geom.radius)
-    return float(wr(z)["T"][0])
-
-
-def equivalent_shear_modulus(
-    torque: float, slip: float, load: float, geom: WheelGeometry, soil: BekkerSoil
-) -> float:
-    """The Janosi-Hanamoto shear modulus K (m) with which Wong-Reece gives ``torque`` at this
-    slip and load: how fast the DEM wheel mobilises the soil's strength, in Wong-Reece's terms
-    (the soil's K is 6 mm). NaN where no K in 0.1 mm-1 m reaches the torque (Wong-Reece's
-    torque falls as K grows)."""
-    lo, hi = 1e-4, 1.0
-    f_lo = wr_torque(lo, slip, load, geom, soil) - torque
-    f_hi = wr_torque(hi, slip, load, geom, soil) - torque
-    if slip <= 0.0 or f_lo * f_hi > 0.0:
-        return math.nan
-    return brentq(lambda k: wr_torque(k, slip, load, geom, soil) - torque, lo, hi, xtol=1e-5)
 
 
 def run(
@@ -137,7 +114,8 @@ def run(
         "dp_w": late[:, 1].mean() / load,
         "fz_w": late[:, 2].mean() / load,
         "torque": torque,
-        "k_eq_mm": 1e3 * equivalent_shear_modulus(torque, slip, load, geom, soil),
+        "k_eq_mm": 1e3
+        * equivalent_shear_modulus(torque, load, slip, geom.radius, geom.width, soil),
         "wr_sinkage_mm": 1e3 * z_wr,
         "wr_dp_w": wr(z_wr)["DP"][0] / load,
         "wr_torque": wr(z_wr)["T"][0],

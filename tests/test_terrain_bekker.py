@@ -3,6 +3,7 @@ pressure-sinkage law for a terrain's (c, phi)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,6 +18,8 @@ from gspknn.cosim import (
     WheelGeometry,
     WheelKinematics,
     bekker_normal,
+    driven_torque,
+    equivalent_shear_modulus,
     make_terrain,
     static_sinkage,
     wong_reece,
@@ -210,3 +213,21 @@ def test_terrain_wrench_at_rest_height_carries_the_load():
     # out of contact: nothing
     wr = terr.contact(_wheel_at(p.tire_radius + 0.01))
     assert np.all(wr.force == 0) and np.all(wr.torque == 0)
+
+
+def test_equivalent_shear_modulus_inverts_the_wong_reece_torque() -> None:
+    """K_eq of the torque that Wong-Reece gives with K is K again, at any slip; a torque
+    beyond the soil's strength has no K; the torque falls as K grows."""
+    soil = BekkerSoil.from_c_phi(12.3, 44.3)
+    load = 6000.0
+    torques = []
+    for k in (0.003, 0.0175, 0.04, 0.12):
+        soil_k = dataclasses.replace(soil, shear_modulus=k)
+        for slip in (0.1, 0.2, 0.5):
+            t = driven_torque(load, slip, R, B, soil_k)
+            assert equivalent_shear_modulus(t, load, slip, R, B, soil) == pytest.approx(k, rel=1e-3)
+        torques.append(driven_torque(load, 0.2, R, B, soil_k))
+    assert np.all(np.diff(torques) < 0.0)
+    # the torque at K -> 0 carries the whole strength, (c + sigma tan phi) A r: none above it
+    assert math.isnan(equivalent_shear_modulus(2.0 * load * R, load, 0.2, R, B, soil))
+    assert math.isnan(equivalent_shear_modulus(100.0, load, 0.0, R, B, soil))

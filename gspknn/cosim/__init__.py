@@ -32,6 +32,8 @@ _TERRAINS = (
     "WheelWrench",
     "WongReeceParams",
     "bekker_normal",
+    "driven_torque",
+    "equivalent_shear_modulus",
     "make_terrain",
     "static_sinkage",
     "wong_reece",

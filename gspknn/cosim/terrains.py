@@ -23,7 +23,7 @@ law with its own cohesion (``BekkerSoil.from_c_phi``), so a stronger soil also s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
@@ -508,6 +508,40 @@ def static_sinkage(load: float, radius: float, width: float, soil: BekkerSoil) -
     """Sinkage z at which Bekker's towed wheel carries ``load``: W(z) = load (root of a
     monotone function)."""
     return brentq(lambda z: bekker_normal(z, radius, width, soil)[0] - load, 1e-9, radius)
+
+
+def driven_torque(load: float, slip: float, radius: float, width: float, soil: BekkerSoil) -> float:
+    """Driving torque (N m) of the Wong-Reece wheel at ``slip`` and at the sinkage where it
+    carries ``load`` (W(z) = load, ``wong_reece``)."""
+    s = np.array([float(slip)])
+
+    def wr(z: float) -> dict[str, np.ndarray]:
+        return wong_reece(np.array([z]), s, radius, width, soil)
+
+    z = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-9, 0.9 * radius)
+    return float(wr(z)["T"][0])
+
+
+def equivalent_shear_modulus(
+    torque: float, load: float, slip: float, radius: float, width: float, soil: BekkerSoil
+) -> float:
+    """The Janosi-Hanamoto shear modulus K (m) with which the Wong-Reece wheel on ``soil``
+    drives with ``torque`` at this load and slip: how fast a measured wheel (a DEM one)
+    mobilises the soil's strength, in Wong-Reece's terms. The torque falls as K grows (the
+    shear displacement j(theta) is fixed by the slip, tau by j / K), so the root is unique;
+    NaN where no K in 0.1 mm-1 m gives the torque, or at slip <= 0."""
+    lo, hi = 1e-4, 1.0
+
+    def gap(k: float) -> float:
+        soil_k = replace(soil, shear_modulus=k)
+        return driven_torque(load, slip, radius, width, soil_k) - torque
+
+    if not slip > 0.0:
+        return math.nan
+    g_lo, g_hi = gap(lo), gap(hi)
+    if g_lo * g_hi > 0.0:
+        return math.nan
+    return brentq(gap, lo, hi, xtol=1e-6)
 
 
 class BekkerWongTerrain:
