@@ -79,10 +79,12 @@ def run(
     terr = DemTerrain(geom, micro, 0.0, st, dt=st.exchange_dt, n_wheels=1, seed=3)
     dt = st.exchange_dt
     spin = speed / ((1.0 - slip) * geom.radius)
-    x, z, vz, ang = 0.0, geom.radius, 0.0, 0.0
+    t0 = time.perf_counter()  # the bed's settling included, as before the set-down below
+    # set down touching the highest grain under the tyre (a wheel cutting into a grain would
+    # throw it out of the bed at the first step)
+    x, z, vz, ang = 0.0, terr.rest_height(load), 0.0, 0.0
     n_settle = round(0.15 / dt)
     rows = []
-    t0 = time.perf_counter()
     for k in range(n_settle + round(distance / speed / dt)):
         moving = k >= n_settle
         vx, om = (speed, spin) if moving else (0.0, 0.0)
