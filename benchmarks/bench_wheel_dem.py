@@ -44,7 +44,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-from scipy.optimize import brentq  # noqa: E402
 
 from gspknn.cosim import dem_terrain  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
@@ -53,7 +52,7 @@ from gspknn.cosim.terrains import (  # noqa: E402
     WheelGeometry,
     WheelKinematics,
     equivalent_shear_modulus,
-    wong_reece,
+    wong_reece_at_load,
 )
 from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
@@ -103,11 +102,7 @@ def run(
     wall = time.perf_counter() - t0
     late = np.array(rows[len(rows) // 2 :])
     soil = BekkerSoil.from_c_phi(C_KPA, PHI_DEG)
-
-    def wr(zz: float) -> dict:
-        return wong_reece(np.array([zz]), np.array([slip]), geom.radius, geom.width, soil)
-
-    z_wr = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-6, 0.9 * geom.radius)
+    z_wr, wr = wong_reece_at_load(load, slip, geom.radius, geom.width, soil)
     torque = -late[:, 3].mean()
     s = terr.stats
     return {
@@ -119,8 +114,8 @@ def run(
         "k_eq_mm": 1e3
         * equivalent_shear_modulus(torque, load, slip, geom.radius, geom.width, soil),
         "wr_sinkage_mm": 1e3 * z_wr,
-        "wr_dp_w": wr(z_wr)["DP"][0] / load,
-        "wr_torque": wr(z_wr)["T"][0],
+        "wr_dp_w": wr["DP"][0] / load,
+        "wr_torque": wr["T"][0],
         "grains": s.particles,
         "wall_s": wall,
         "psteps": s.particles * s.dem_steps / max(wall - s.settle_wall_s, 1e-9),

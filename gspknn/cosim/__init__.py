@@ -37,6 +37,7 @@ _TERRAINS = (
     "make_terrain",
     "static_sinkage",
     "wong_reece",
+    "wong_reece_at_load",
 )
 _HOME = {
     **dict.fromkeys(_RUN, "gspknn.cosim.run"),

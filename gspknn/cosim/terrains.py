@@ -510,16 +510,24 @@ def static_sinkage(load: float, radius: float, width: float, soil: BekkerSoil) -
     return brentq(lambda z: bekker_normal(z, radius, width, soil)[0] - load, 1e-9, radius)
 
 
-def driven_torque(load: float, slip: float, radius: float, width: float, soil: BekkerSoil) -> float:
-    """Driving torque (N m) of the Wong-Reece wheel at ``slip`` and at the sinkage where it
-    carries ``load`` (W(z) = load, ``wong_reece``)."""
+def wong_reece_at_load(
+    load: float, slip: float, radius: float, width: float, soil: BekkerSoil
+) -> tuple[float, dict[str, np.ndarray]]:
+    """The Wong-Reece wheel at ``slip`` carrying ``load``: the sinkage z where W(z) = load
+    and the loads there (``wong_reece``)."""
     s = np.array([float(slip)])
 
     def wr(z: float) -> dict[str, np.ndarray]:
         return wong_reece(np.array([z]), s, radius, width, soil)
 
     z = brentq(lambda zz: wr(zz)["W"][0] - load, 1e-9, 0.9 * radius)
-    return float(wr(z)["T"][0])
+    return z, wr(z)
+
+
+def driven_torque(load: float, slip: float, radius: float, width: float, soil: BekkerSoil) -> float:
+    """Driving torque (N m) of the Wong-Reece wheel at ``slip`` and at the sinkage where it
+    carries ``load`` (``wong_reece_at_load``)."""
+    return float(wong_reece_at_load(load, slip, radius, width, soil)[1]["T"][0])
 
 
 def equivalent_shear_modulus(
