@@ -69,7 +69,7 @@ def _rot_y(a: float) -> np.ndarray:
 
 def run(
     slip: float, speed: float, load: float, mass: float, distance: float, dem: dict,
-    micro: MicroParams = MICRO,
+    micro: MicroParams = MICRO, soil_c_phi: tuple[float, float] = (C_KPA, PHI_DEG),
 ) -> dict:  # fmt: skip
     """One towed-wheel run: settle under the load for 0.15 s, then tow ``distance`` metres."""
     veh = HMMWVParams()
@@ -101,7 +101,7 @@ def run(
             rows.append((geom.radius - z, w.force[0, 0], w.force[0, 2], w.torque[0, 1]))
     wall = time.perf_counter() - t0
     late = np.array(rows[len(rows) // 2 :])
-    soil = BekkerSoil.from_c_phi(C_KPA, PHI_DEG)
+    soil = BekkerSoil.from_c_phi(*soil_c_phi)
     z_wr, wr = wong_reece_at_load(load, slip, geom.radius, geom.width, soil)
     torque = -late[:, 3].mean()
     s = terr.stats
@@ -135,7 +135,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides")
     p.add_argument("--gravity", type=float, default=9.81, help="m/s^2 on the grains")
     p.add_argument("--similar", action="store_true", help="scale the micro-parameters with r")
+    p.add_argument(
+        "--soil", default=f"{C_KPA}:{PHI_DEG}",
+        help="C:PHI, kPa:deg, the soil of these micro-parameters (from their shear test) that "
+        "Wong-Reece and K_eq use",
+    )  # fmt: skip
     args = p.parse_args(argv)
+    try:
+        soil_c_phi = tuple(float(v) for v in args.soil.split(":"))
+        if len(soil_c_phi) != 2:
+            raise ValueError
+    except ValueError:
+        p.error(f"--soil: expected C:PHI (kPa:deg), got {args.soil!r}")
     micro = MICRO.replace(**args.micro)
     if args.similar:
         grain_radius = DemTerrainSettings.from_dict(args.dem).radius
@@ -144,14 +155,15 @@ def main(argv: list[str] | None = None) -> int:
     # the run's gravity is the module's constant, set here for this process only
     dem_terrain._G = args.gravity
     dem = {**args.dem, "device": args.device}
-    print(f"soil c = {C_KPA} kPa, phi = {PHI_DEG} deg; load {args.load:.0f} N; dem {dem}")
+    c_kpa, phi_deg = soil_c_phi
+    print(f"soil c = {c_kpa} kPa, phi = {phi_deg} deg; load {args.load:.0f} N; dem {dem}")
     print(f"micro {micro}; gravity on the grains {args.gravity} m/s^2")
     print("speed slip  sinkage_mm  DP/W    torque_Nm  T/RW   MR/W | WR: sinkage_mm  DP/W", end="")
     print("    torque_Nm  T/RW   MR/W | K_eq_mm | grains  wall_s")
     radius = HMMWVParams().tire_radius
     for speed in args.speed:
         for slip in args.slips:
-            r = run(slip, speed, args.load, args.mass, args.distance, dem, micro)
+            r = run(slip, speed, args.load, args.mass, args.distance, dem, micro, soil_c_phi)
             gross, gross_wr = (
                 r["torque"] / (radius * args.load),
                 r["wr_torque"] / (radius * args.load),
