@@ -20,10 +20,11 @@ evaluation:
 # Coarse grains (r = 0.04 m, twice the default) in the calibration and on the DEM terrain:
 # the quick shear box keeps its 7.5 grain diameters (0.6 m), at half the cost of r = 0.02 m,
 # and a DEM co-simulation (with --configfile config/quick.yaml config/dem.yaml) takes a minute.
+# (inertial_number: the quick preset's own 5e-3, over config.yaml's 4e-3 for the default box)
 calibration:
   n_sets: 6
   n_train: 4
-  shear: {preset: quick, overrides: {radius: 0.04, length: 0.6, width: 0.6}}
+  shear: {preset: quick, overrides: {radius: 0.04, length: 0.6, width: 0.6, inertial_number: 5.0e-3}}
   svm: {n_iter: 4, cv: 2}
   refine_rounds: 1
   replicates: 1

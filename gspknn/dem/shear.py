@@ -23,7 +23,8 @@ Protocol (one micro-parameter set, pressures sigma in e.g. {25, 50, 100} kPa):
 
 Side walls are frictionless; the bottom and the platen are rough (particle friction).
 
-Measured with the default settings (2500 grains, 15 x 15 x ~11 d box, I = 2e-3, seed 1;
+Measured with the default settings of their time (2500 grains, 15 x 15 x ~11 d box, I = 2e-3,
+seed 1;
 kn = 5e6 N/m, ks = 2.5e6 N/m, bn = 150 N s/m, bs = 50 N s/m; CPU):
 
 ====  =====  ===========  =========  =========
@@ -47,6 +48,21 @@ mu_r = 0.3). Seed-to-seed scatter of one set (mu 0.5, mu_r 0.1, sigma_a 50 kPa, 
 c = 10.6 +- 0.5 kPa, phi = 42.0 +- 1.1 deg (1 sd). The quick setting's
 7.5 d box inflates phi by 5-9 deg and the c of cohesive sets by up to a factor of two: use it
 for trends only.
+
+The default inertial number is 4e-3 since 2026-12-15 (2e-3 before): the shear phase takes most
+of a test, and the strength does not move beyond the packings' scatter between the two (seed 1,
+``benchmarks/bench_shear.py --inertial-number``, CPU):
+
+============================  =============  =============  =============  =============
+set (mu, mu_r, sigma_a kPa)   I = 2e-3       I = 4e-3       I = 6e-3       I = 8e-3
+============================  =============  =============  =============  =============
+0.5, 0.1, 50                  12.3, 44.3     11.7, 43.8     14.3, 42.4     12.5, 43.1
+0.25, 0.05, 30                9.3, 33.4      9.1, 33.7      9.7, 33.4      10.0, 33.6
+wall s (three pressures)      105            68             52-55          46-49
+============================  =============  =============  =============  =============
+
+(c kPa, phi deg.) At I = 0.03 the same first set gives 28.4 kPa, 52.9 deg: the grains are
+rate-strengthening well above these rates.
 """
 
 from __future__ import annotations
@@ -78,7 +94,7 @@ class ShearSettings:
     radius: float = 0.02  # m, mean particle radius
     radius_spread: float = 0.2  # radii uniform in r (1 +- spread)
     density: float = 2500.0  # kg/m^3
-    inertial_number: float = 2.0e-3  # sets the shear velocity (module docstring)
+    inertial_number: float = 4.0e-3  # sets the shear velocity (module docstring)
     shear_strain: float = 0.1  # shear displacement / length
     accel_strain: float = 0.005  # the frame speed ramps up linearly over this displacement / L
     platen_damping_ratio: float = 0.1  # platen dashpot, fraction of critical on the bed estimate
