@@ -170,6 +170,8 @@ def test_the_wheel_is_set_down_touching_the_bed_not_in_it() -> None:
     fine = DemTerrainSettings(**{**SMALL.to_dict(), "radius": 0.015})
     t = DemTerrain(GEOM, MICRO, 0.0, fine, dt=fine.exchange_dt, n_wheels=1, seed=2)
     x, r, _ = t._settled_bed()
+    bed_s = t.stats.settle_wall_s  # the deposition counts as build time wherever it happens
+    assert bed_s > 0.0
     centre = np.array([fine.behind, 0.5 * t.width, GEOM.radius])
     assert _gap_to_wheel(x, r, centre, GEOM) < -1e-3  # at the radius the tyre cuts a grain
     z0 = t.rest_height(1000.0)
@@ -177,6 +179,7 @@ def test_the_wheel_is_set_down_touching_the_bed_not_in_it() -> None:
     centre[2] = z0
     assert _gap_to_wheel(x, r, centre, GEOM) == pytest.approx(0.0, abs=1e-9)  # it touches one
     t.contact(_kin(fine.behind, z0, 0.0, 0.0, 0.0))  # the bed it was set on is the one built
+    assert t.stats.settle_wall_s > bed_s  # and the solver's build and relaxation add to it
     np.testing.assert_array_equal(t._template_r, r[x[:, 0] >= fine.patch_length - fine.shift])
 
 

@@ -214,7 +214,7 @@ class DemTerrainStats:
     reseeded: int = 0
     escaped: int = 0
     dt_dem: float = float("nan")
-    settle_wall_s: float = 0.0
+    settle_wall_s: float = 0.0  # the bed's deposition and the solver's build and relaxation
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -398,7 +398,11 @@ class DemTerrain:
     def _settled_bed(self) -> tuple[np.ndarray, np.ndarray, float]:
         """The settled bed of every patch (``_bed``), settled once."""
         if self._bed_cache is None:
+            import time
+
+            t0 = time.perf_counter()
             self._bed_cache = self._bed()
+            self.stats.settle_wall_s += time.perf_counter() - t0
         return self._bed_cache
 
     def _bed(self) -> tuple[np.ndarray, np.ndarray, float]:
@@ -433,10 +437,10 @@ class DemTerrain:
         from gspknn.dem.packing import open_box
         from gspknn.dem.solver import ADHESION_RANGE, critical_time_step, particle_masses
 
+        x_bed, r_bed, depth = self._settled_bed()  # counts its own time (rest_height may ask)
         t0 = time.perf_counter()
         st = self.settings
         L, W = st.patch_length, self.width
-        x_bed, r_bed, depth = self._settled_bed()
         self.bed_depth = depth
         gap = 0.5  # m between patches in the solver's frame
         xs, rs, bodies, patches = [], [], [], []
@@ -538,7 +542,7 @@ class DemTerrain:
         self.solver.advance(st.relax_time)
         self.stats.particles = self.solver.n
         self.stats.dt_dem = dt_dem
-        self.stats.settle_wall_s = time.perf_counter() - t0
+        self.stats.settle_wall_s += time.perf_counter() - t0
 
     def _maintain(self, w: WheelKinematics) -> None:
         """Re-seed escaped grains (a scan every ``_SCAN_INTERVAL`` s of simulated time, or
