@@ -14,8 +14,9 @@ from typing import Any
 # 28 s of bed settling).
 DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.3, "dem": 460.0}
 # Seconds per direct shear test (three pressures) when none has been timed: the median of the
-# default campaign's 80 jobs, two at a time, and the quick preset's (README, Performance).
-DEFAULT_SECONDS_PER_SHEAR = {"default": 130.0, "quick": 8.0}
+# default campaign's 80 jobs, two at a time at the inertial number 4e-3 (130 s at 2e-3), and the
+# quick preset's (README, Performance).
+DEFAULT_SECONDS_PER_SHEAR = {"default": 69.0, "quick": 8.0}
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:
