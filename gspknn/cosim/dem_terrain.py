@@ -45,6 +45,7 @@ lets the cohesive bonds form before the vehicle arrives.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
@@ -398,8 +399,6 @@ class DemTerrain:
     def _settled_bed(self) -> tuple[np.ndarray, np.ndarray, float]:
         """The settled bed of every patch (``_bed``), settled once."""
         if self._bed_cache is None:
-            import time
-
             t0 = time.perf_counter()
             self._bed_cache = self._bed()
             self.stats.settle_wall_s += time.perf_counter() - t0
@@ -431,8 +430,6 @@ class DemTerrain:
         return x, r, h
 
     def _build(self, wheels: WheelKinematics) -> None:
-        import time
-
         from gspknn.dem import Body, DemSolver, SolverSettings
         from gspknn.dem.packing import open_box
         from gspknn.dem.solver import ADHESION_RANGE, critical_time_step, particle_masses

@@ -24,8 +24,7 @@ Protocol (one micro-parameter set, pressures sigma in e.g. {25, 50, 100} kPa):
 Side walls are frictionless; the bottom and the platen are rough (particle friction).
 
 Measured with the default settings of their time (2500 grains, 15 x 15 x ~11 d box, I = 2e-3,
-seed 1;
-kn = 5e6 N/m, ks = 2.5e6 N/m, bn = 150 N s/m, bs = 50 N s/m; CPU):
+seed 1; kn = 5e6 N/m, ks = 2.5e6 N/m, bn = 150 N s/m, bs = 50 N s/m; CPU):
 
 ====  =====  ===========  =========  =========
 mu    mu_r   sigma_a kPa  c kPa      phi deg
