@@ -14,11 +14,18 @@ strength under the wheel, in Wong-Reece's terms.
     python benchmarks/bench_wheel_dem.py --slips 0.2 --speed 10 --gravity 39.24 \
         --dem '{"density": 625}'      # inertia / 4 at the same weight stresses
 
-The last form is a similarity experiment: grains 4 x lighter under 4 x the gravity keep every
-stress of self-weight and of the wheel load, the contact laws' forces at a given velocity and
-the Coulomb limits, and divide the grains' inertial stresses (rho v^2) by 4, as at half the
-speed. If the resistance then falls to its value at half the speed, it is inertial; if it stays,
-it comes from the rate terms (the dashpots) or the kinematics.
+``--micro`` takes one set of overrides or a list of them (one set after the other), and
+``--soil shear`` shears each set in the default box first (seed 1) and compares against the
+(c, phi) of its fit:
+
+    python benchmarks/bench_wheel_dem.py --slips 0.2 --soil shear \
+        --micro '[{"mu": 0.05, "mu_r": 0.5, "cohesion": 2e4}, {"mu": 0.25, "mu_r": 0.05}]'
+
+The last form of the first block is a similarity experiment: grains 4 x lighter under 4 x the
+gravity keep every stress of self-weight and of the wheel load, the contact laws' forces at a
+given velocity and the Coulomb limits, and divide the grains' inertial stresses (rho v^2) by
+4, as at half the speed. If the resistance then falls to its value at half the speed, it is
+inertial; if it stays, it comes from the rate terms (the dashpots) or the kinematics.
 
 The soil is the default shear table's (c = 12.3 kPa, phi = 44.3 deg for these micro-parameters,
 r = 0.02 m grains); other grain sizes keep the micro-parameters (trends only), or with
@@ -54,7 +61,7 @@ from gspknn.cosim.terrains import (  # noqa: E402
     equivalent_shear_modulus,
     wong_reece_at_load,
 )
-from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
+from gspknn.dem import MicroParams, scale_to_radius, shear_campaign  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
 
 MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
@@ -132,30 +139,58 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--distance", type=float, default=1.2, help="m towed")
     p.add_argument("--device", default="cpu")
     p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
-    p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides")
+    p.add_argument(
+        "--micro", type=json.loads, default={},
+        help="MicroParams overrides (JSON object), or a list of them: one set after the other",
+    )  # fmt: skip
     p.add_argument("--gravity", type=float, default=9.81, help="m/s^2 on the grains")
     p.add_argument("--similar", action="store_true", help="scale the micro-parameters with r")
     p.add_argument(
         "--soil", default=f"{C_KPA}:{PHI_DEG}",
         help="C:PHI, kPa:deg, the soil of these micro-parameters (from their shear test) that "
-        "Wong-Reece and K_eq use",
+        "Wong-Reece and K_eq use; 'shear': shear each set first (default box, seed 1, "
+        "gspknn.dem.shear_campaign) and use its fit",
     )  # fmt: skip
     args = p.parse_args(argv)
-    try:
-        soil_c_phi = tuple(float(v) for v in args.soil.split(":"))
-        if len(soil_c_phi) != 2:
-            raise ValueError
-    except ValueError:
-        p.error(f"--soil: expected C:PHI (kPa:deg), got {args.soil!r}")
-    micro = MICRO.replace(**args.micro)
-    if args.similar:
-        grain_radius = DemTerrainSettings.from_dict(args.dem).radius
-        micro = scale_to_radius(micro, MICRO_RADIUS, grain_radius)
+    soil_c_phi = None
+    if args.soil != "shear":
+        try:
+            soil_c_phi = tuple(float(v) for v in args.soil.split(":"))
+            if len(soil_c_phi) != 2:
+                raise ValueError
+        except ValueError:
+            p.error(f"--soil: expected C:PHI (kPa:deg) or 'shear', got {args.soil!r}")
+    sets = args.micro if isinstance(args.micro, list) else [args.micro]
+    if not all(isinstance(d, dict) for d in sets):
+        p.error("--micro: expected a JSON object or a list of JSON objects")
     # the bed settles under 9.81 either way (a packing without cohesion, about the same);
     # the run's gravity is the module's constant, set here for this process only
     dem_terrain._G = args.gravity
     dem = {**args.dem, "device": args.device}
-    c_kpa, phi_deg = soil_c_phi
+    for overrides in sets:
+        micro = MICRO.replace(**overrides)
+        if args.similar:
+            grain_radius = DemTerrainSettings.from_dict(args.dem).radius
+            micro = scale_to_radius(micro, MICRO_RADIUS, grain_radius)
+        soil = soil_c_phi
+        if soil is None:
+            t0 = time.perf_counter()
+            res = shear_campaign(micro, seed=1, device=args.device)
+            soil = (res.c_kpa, res.phi_deg)
+            pack = ", ".join(f"{r.packing_fraction:.3f}" for r in res.results)
+            print(
+                f"shear test: c = {res.c_kpa:.2f} kPa, phi = {res.phi_deg:.2f} deg, R^2 = "
+                f"{res.r2:.3f}, packing fractions {pack}, {time.perf_counter() - t0:.1f} s"
+            )
+        _tow(args, micro, soil, dem)
+    return 0
+
+
+def _tow(
+    args: argparse.Namespace, micro: MicroParams, soil: tuple[float, float], dem: dict
+) -> None:
+    """The runs of one micro-parameter set at every speed and slip, one line each."""
+    c_kpa, phi_deg = soil
     print(f"soil c = {c_kpa} kPa, phi = {phi_deg} deg; load {args.load:.0f} N; dem {dem}")
     print(f"micro {micro}; gravity on the grains {args.gravity} m/s^2")
     print("speed slip  sinkage_mm  DP/W    torque_Nm  T/RW   MR/W | WR: sinkage_mm  DP/W", end="")
@@ -163,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     radius = HMMWVParams().tire_radius
     for speed in args.speed:
         for slip in args.slips:
-            r = run(slip, speed, args.load, args.mass, args.distance, dem, micro, soil_c_phi)
+            r = run(slip, speed, args.load, args.mass, args.distance, dem, micro, soil)
             gross, gross_wr = (
                 r["torque"] / (radius * args.load),
                 r["wr_torque"] / (radius * args.load),
@@ -178,7 +213,6 @@ def main(argv: list[str] | None = None) -> int:
                 f" {r['device']})",
                 flush=True,
             )
-    return 0
 
 
 if __name__ == "__main__":
