@@ -9,14 +9,17 @@ from pathlib import Path
 from typing import Any
 
 # Seconds per co-simulation job (process start included) when no earlier run has been timed:
-# measured on the project's 2-core CPU machine under load (README, Performance); dem is the
+# the mean of 1457 Bekker-Wong jobs of the default campaign (`snakemake -j2` on the project's
+# 2-core CPU machine, 2026-12-17, beside the shear jobs and Snakemake's own scheduling; the
+# median was 3.0 s); rigid as measured under load before (README, Performance); dem is the
 # default fidelity's warm-started run (4 simulated s at 107 wall s per simulated second plus
 # 28 s of bed settling).
-DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.3, "dem": 460.0}
-# Seconds per direct shear test (three pressures) when none has been timed: the median of the
-# default campaign's 80 jobs, two at a time at the inertial number 4e-3 (130 s at 2e-3), and the
-# quick preset's (README, Performance).
-DEFAULT_SECONDS_PER_SHEAR = {"default": 69.0, "quick": 8.0}
+DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.4, "dem": 460.0}
+# Seconds per direct shear test (three pressures) when none has been timed: the mean of the
+# default campaign's first 39 jobs in the same run (inertial number 4e-3, beside the
+# co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3), and the quick
+# preset's (README, Performance).
+DEFAULT_SECONDS_PER_SHEAR = {"default": 112.0, "quick": 8.0}
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:
@@ -88,10 +91,11 @@ def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
 def _per_job(
     timings: list[float] | None, default: float, default_source: str, what: str
 ) -> tuple[float, str]:
-    """Seconds per job and where they come from: the median of three or more timings, else
-    the default."""
+    """Seconds per job and where they come from: the mean of three or more timings (the jobs'
+    total is their count times the mean; their times are skewed, the median falls short of
+    it), else the default."""
     if timings and len(timings) >= 3:
-        return statistics.median(timings), f"median of {len(timings)} timed {what}"
+        return statistics.fmean(timings), f"mean of {len(timings)} timed {what}"
     return default, default_source
 
 

@@ -34,6 +34,9 @@ def test_estimate_from_timings_and_default(tmp_path) -> None:
     line = estimate(SAMPLING, "bekker", cores=2, done=180, timings=timings)
     # 2000 runs to do x 3.0 s / 2 cores = 3000 s = 50 min
     assert "2180 co-simulations (180 done, 2000 to run)" in line and "about 50 min" in line
+    # a total is the count times the mean: skewed timings (a few slow jobs) count in full
+    line = estimate(SAMPLING, "bekker", cores=2, done=180, timings=[1.0, 1.0, 10.0])
+    assert "at 4.0 s each (mean of 3 timed runs)" in line and "about 67 min" in line
     line = estimate(SAMPLING, "rigid", cores=4)
     minutes = round(2180 * DEFAULT_SECONDS_PER_RUN["rigid"] / 4 / 60)
     assert f"about {minutes} min" in line and "default for rigid" in line
