@@ -19,7 +19,7 @@ DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.4, "dem": 460.0}
 # default campaign's first 39 jobs in the same run (inertial number 4e-3, beside the
 # co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3), and the quick
 # preset's (README, Performance).
-DEFAULT_SECONDS_PER_SHEAR = {"default": 112.0, "quick": 8.0}
+DEFAULT_SECONDS_PER_SHEAR = {"default": 110.0, "quick": 8.0}
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:
