@@ -167,10 +167,10 @@ def main(argv: list[str] | None = None) -> int:
     # the run's gravity is the module's constant, set here for this process only
     dem_terrain._G = args.gravity
     dem = {**args.dem, "device": args.device}
+    grain_radius = DemTerrainSettings.from_dict(args.dem).radius
     for overrides in sets:
         micro = MICRO.replace(**overrides)
         if args.similar:
-            grain_radius = DemTerrainSettings.from_dict(args.dem).radius
             micro = scale_to_radius(micro, MICRO_RADIUS, grain_radius)
         soil = soil_c_phi
         if soil is None:
