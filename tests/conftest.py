@@ -17,10 +17,17 @@ from gspknn.config import validate_config
 REPO = Path(__file__).resolve().parents[1]
 
 
+# the longest files, longest first (`pytest --durations=0` summed per file, 2026-12-17: about
+# 360 s and 105 s of the suite's 720 s of test time on two workers)
+LONGEST_FIRST = ("test_workflow.py", "test_dem_terrain.py")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """The workflow tests first: under pytest-xdist (one file per worker) the longest file then
-    runs beside all the others instead of after them."""
-    items.sort(key=lambda item: item.path.name != "test_workflow.py")
+    """The longest test files first: under pytest-xdist (one file per worker, in collection
+    order with --no-loadscope-reorder) the quick campaign of test_workflow.py then runs beside
+    all the others instead of after them."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 def deep_update(base: dict, over: dict) -> dict:

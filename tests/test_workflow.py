@@ -1,4 +1,6 @@
-"""The Snakemake DAG: dry runs on both configs, a real quick run, byte-identical reruns."""
+"""The quick campaign, run once for the module: end to end, byte-identical reruns in fresh
+directories, and partial reruns after config changes (the DAG without a campaign:
+test_workflow_dag.py)."""
 
 from __future__ import annotations
 
@@ -17,35 +19,6 @@ def _digests(root: Path, pattern: str) -> dict[str, str]:
         str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
         for p in sorted(root.glob(pattern))
     }
-
-
-@pytest.mark.parametrize(
-    "extra", [[], ["--configfile", "config/quick.yaml"], ["--configfile", "config/hifi.yaml"]]
-)
-def test_dry_run(tmp_path, extra) -> None:
-    wd = copy_workflow(tmp_path)
-    res = run_snakemake(wd, "-n", "-j2", *extra)
-    assert res.returncode == 0, res.stderr + res.stdout
-    out = res.stdout + res.stderr
-    for rule in ("terrain", "plot_terrain", "sample"):
-        assert rule in out
-    assert "default campaign" not in out  # no stray output from the CLI at parse time
-
-
-def test_lint_is_clean(tmp_path) -> None:
-    wd = copy_workflow(tmp_path)
-    res = run_snakemake(wd, "--lint")
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert "Congratulations, your workflow is in a good condition!" in res.stdout + res.stderr
-
-
-def test_bad_config_stops_before_any_job(tmp_path) -> None:
-    wd = copy_workflow(tmp_path)
-    (wd / "config" / "bad.yaml").write_text("sampling:\n  sizes: [0, 10]\n")
-    res = run_snakemake(wd, "-j1", "samples", "--configfile", "config/bad.yaml")
-    assert res.returncode != 0
-    assert "instance['sampling']['sizes'][0]" in res.stdout + res.stderr
-    assert not (wd / "results").exists()
 
 
 _COMPARED = ("gs_8", "val_4", "val_2")  # the datasets the determinism test rebuilds
@@ -108,20 +81,6 @@ def test_quick_runs_repeat_byte_for_byte_in_fresh_directories(tmp_path, quick_ca
         assert clock, "the record keeps its wall time"
         pd.testing.assert_frame_equal(fa.drop(columns=clock), fb.drop(columns=clock))
     assert (wd / "results" / "tables" / "table5.csv").read_bytes() == snapshot["table5"]
-
-
-def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
-    wd = copy_workflow(tmp_path)
-    quick = ["--configfile", "config/quick.yaml"]
-    assert run_snakemake(wd, "-j2", "samples", *quick).returncode == 0
-    (wd / "config" / "dpi.yaml").write_text("preview:\n  dpi: 60\n")
-    res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/dpi.yaml")
-    out = res.stdout + res.stderr
-    assert "plot_terrain" in out and "rule sample:" not in out and "rule terrain:" not in out
-    (wd / "config" / "size.yaml").write_text("sampling:\n  validation_sizes: [2, 5]\n")
-    res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/size.yaml")
-    out = res.stdout + res.stderr
-    assert "sample" in out and "rule terrain:" not in out
 
 
 def test_quick_campaign_end_to_end(quick_campaign) -> None:
@@ -293,48 +252,3 @@ def _job_counts(dry_run_output: str) -> dict[str, int]:
         if parts[0] != "total":
             out[parts[0]] = int(parts[1])
     return out
-
-
-def test_sigkill_mid_campaign_then_resume(tmp_path) -> None:
-    """Kill the campaign with SIGKILL during the co-simulations; after Snakemake's own
-    `--unlock` (a killed process cannot release its lock) the rerun completes it, repeats no
-    finished co-simulation and leaves every Parquet readable."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    import pyarrow.parquet as pq
-
-    wd = copy_workflow(tmp_path)
-    (wd / "config" / "tiny.yaml").write_text(
-        "sampling:\n  sizes: [2, 4]\n  validation_sizes: [2, 3]\ntracking:\n  enabled: false\n"
-    )
-    args = ["-j2", "datasets", "--configfile", "config/quick.yaml", "config/tiny.yaml"]
-    env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "snakemake", *args],
-        cwd=wd,
-        env=env,
-        start_new_session=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    cosim = wd / "results" / "cosim"
-    deadline = time.time() + 300
-    while time.time() < deadline and len(list(cosim.glob("t*.parquet"))) < 4:
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    before = {p.name: p.stat().st_mtime_ns for p in cosim.glob("t*.parquet")}
-    assert 4 <= len(before) < 3 * 4 + 3, "the kill should land in the middle of the campaign"
-    assert run_snakemake(wd, "--unlock", *args[1:]).returncode == 0
-    res = run_snakemake(wd, *args)
-    assert res.returncode == 0, res.stdout + res.stderr
-    after = {p.name: p.stat().st_mtime_ns for p in cosim.glob("t*.parquet")}
-    assert len(after) == 3 * 4 + 3
-    assert all(after[name] == mtime for name, mtime in before.items())  # none repeated
-    for path in (wd / "results").rglob("*.parquet"):
-        pq.read_table(path)  # every Parquet is whole
