@@ -23,6 +23,9 @@ from gspknn.config import ConfigError, validate_section
 log = logging.getLogger("gspknn")
 
 EXIT_BAD_INPUT = 2
+# the workflow's calibration SVM (workflow/rules/calibration.smk), relative to the working
+# directory: `gspknn cosim --terrain dem` takes it when no --model is given
+WORKFLOW_MODEL = Path("results/calibration/svm.joblib")
 
 
 def _json_arg(text: str) -> Any:
@@ -365,7 +368,7 @@ def add_cosim(sub: argparse._SubParsersAction) -> None:
         "--model",
         type=Path,
         default=None,
-        help="Calibration SVM (joblib): needed by --terrain dem.",
+        help="Calibration SVM (joblib) for --terrain dem; default: the workflow's, if present.",
     )
     p.add_argument("--out", type=Path, default=None, help="Parquet record to write.")
     p.add_argument("--trajectory", type=Path, default=None, help="Trajectory Parquet to write.")
@@ -395,7 +398,13 @@ def run_cosim(args: argparse.Namespace) -> None:
         from gspknn.io import InputError
 
         if args.model is None:
-            raise InputError("--model: the dem terrain needs the calibration model (svm.joblib)")
+            if not WORKFLOW_MODEL.is_file():
+                raise InputError(
+                    "--model: the dem terrain needs the calibration model, and the workflow's "
+                    f"{WORKFLOW_MODEL} is not here (`snakemake -j2 {WORKFLOW_MODEL}` makes it)"
+                )
+            args.model = WORKFLOW_MODEL
+            print(f"gspknn cosim: calibration model {WORKFLOW_MODEL}", file=sys.stderr)
         if not args.model.is_file():
             raise InputError(
                 f"calibration model {args.model}: file not found (run the calibration)"

@@ -132,17 +132,27 @@ def test_bad_json_argument_is_a_usage_error(capsys) -> None:
 @pytest.mark.parametrize(
     ("model", "message"),
     [
-        (None, "--model: the dem terrain needs the calibration model"),
+        (None, "the workflow's results/calibration/svm.joblib is not here"),
         ("missing.joblib", "file not found (run the calibration)"),
         ("garbage.joblib", "unreadable"),
+        ("workflow", "calibration model results/calibration/svm.joblib: unreadable"),
     ],
 )
-def test_dem_cosim_without_a_usable_calibration_model(tmp_path, capsys, model, message) -> None:
+def test_dem_cosim_without_a_usable_calibration_model(
+    tmp_path, capsys, monkeypatch, model, message
+) -> None:
+    """Without --model the run takes the workflow's own calibration model from the working
+    directory (here an unreadable one, so that it stops before the DEM run), or says where
+    the model would come from."""
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "garbage.joblib").write_bytes(b"\x80\x04 not a pickle")
+    if model == "workflow":
+        (tmp_path / "results" / "calibration").mkdir(parents=True)
+        (tmp_path / "results" / "calibration" / "svm.joblib").write_bytes(b"\x80\x04 nope")
     out = tmp_path / "run.parquet"
     args = ["cosim", "--c", "7.6", "--phi", "32.8", "--slope", "12", "--terrain", "dem"]
     args += ["--out", str(out)]
-    if model is not None:
+    if model not in (None, "workflow"):
         args += ["--model", str(tmp_path / model)]
     assert main(args) == EXIT_BAD_INPUT
     assert message in capsys.readouterr().err
