@@ -72,7 +72,13 @@ class DemTerrainSettings:
     radius_spread: float = 0.2  # radii uniform in r (1 +- spread)
     density: float = 2500.0  # kg/m^3
     patch_length: float = 1.6  # m along the driving direction
-    margin: float = 0.1  # m between the tyre's side and the patch's side wall
+    # m between the tyre's side and the patch's side wall. A frictionless wall is a mirror: at
+    # 0.1 m it stood for a twin wheel 0.2 m beside the tyre and held the displaced grains in
+    # the rut. Towed wheel (20 bars, 20 % slip) on a Table I-like set: DP/W -0.09, -0.04,
+    # +0.02, -0.01 at 0.1, 0.25, 0.4, 0.6 m; the HMMWV from 3 m/s on level c = 12.3 kPa,
+    # phi = 44.3 deg: 2.2 m/s, slip 0.66 after 6 s at 0.1 m, 4.7 m/s, slip 0.39 at 0.4 m
+    # (README, "Side walls"; 2026-12-17)
+    margin: float = 0.4
     depth: float = 0.24  # m, settled bed depth
     shift: float = 0.3  # m, patch move
     lead: float = 0.6  # m, shift once the wheel centre is this close to the patch front
