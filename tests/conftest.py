@@ -77,13 +77,19 @@ def copy_workflow(dest: Path) -> Path:
     return dest
 
 
-def run_snakemake(workdir: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+def snakemake_env() -> dict[str, str]:
+    """The environment for a Snakemake subprocess: this interpreter's bin first on PATH, so
+    that the rules' `gspknn` is this environment's."""
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    return env
+
+
+def run_snakemake(workdir: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "snakemake", *args],
         cwd=workdir,
-        env=env,
+        env=snakemake_env(),
         capture_output=True,
         text=True,
         timeout=timeout,

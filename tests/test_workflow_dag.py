@@ -4,11 +4,9 @@ test_workflow.py, whose quick campaign takes one pytest-xdist worker for minutes
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-from tests.conftest import copy_workflow, run_snakemake
+from tests.conftest import copy_workflow, run_snakemake, snakemake_env
 
 
 @pytest.mark.parametrize(
@@ -71,12 +69,10 @@ def test_sigkill_mid_campaign_then_resume(tmp_path) -> None:
         "sampling:\n  sizes: [2, 4]\n  validation_sizes: [2, 3]\ntracking:\n  enabled: false\n"
     )
     args = ["-j2", "datasets", "--configfile", "config/quick.yaml", "config/tiny.yaml"]
-    env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     proc = subprocess.Popen(
         [sys.executable, "-m", "snakemake", *args],
         cwd=wd,
-        env=env,
+        env=snakemake_env(),
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
