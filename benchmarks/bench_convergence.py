@@ -33,7 +33,7 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -99,7 +99,12 @@ def summary(df: pd.DataFrame, ev: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--terrains", type=Path, default=Path("results/samples/val_20.parquet"))
+    p.add_argument(
+        "--terrains",
+        type=Path,
+        default=Path("results/samples/val_20.parquet"),
+        help="the design's manifest (Parquet, or CSV where pyarrow is missing)",
+    )
     p.add_argument("--start", type=int, default=0, help="the first terrain's row")
     p.add_argument("--n", type=int, default=20, help="terrains from --start on")
     p.add_argument("--config", type=Path, default=Path("config/config.yaml"))
@@ -141,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         ),
     }
     cols = ["terrain_id", "c_kpa", "phi_deg", "slope_deg"]
-    terrains = pd.read_parquet(args.terrains)[cols].iloc[args.start : args.start + args.n]
+    read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # CSV: no pyarrow
+    terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
     tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
     print(
         f"{len(terrains)} terrains from {args.terrains} (rows {args.start}-"
@@ -152,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     print("  leg     c_kpa phi_deg slope |  v_kmh      status wall_s slip sinkage_mm", flush=True)
     rows = []
     with ProcessPoolExecutor(args.jobs) as pool:
-        for out in pool.map(_run, tasks):
+        for done in as_completed([pool.submit(_run, t) for t in tasks]):
+            out = done.result()
             rows.append(out)
             print(
                 f"  {out['leg']:7} {out['c_kpa']:5.2f} {out['phi_deg']:7.2f}"
