@@ -36,13 +36,16 @@ class ConfigError(ValueError):
 
 
 @cache
-def _schema_text() -> str:
-    return resources.files("gspknn").joinpath(SCHEMA_RESOURCE).read_text()
+def _schema() -> dict[str, Any]:
+    text = resources.files("gspknn").joinpath(SCHEMA_RESOURCE).read_text()
+    # libyaml's loader where PyYAML has it: every workflow job validates its config section,
+    # and the pure-Python loader takes about 0.1 s over the schema
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
 
 
 def load_schema() -> dict[str, Any]:
     """The config JSON schema (a fresh copy)."""
-    return yaml.safe_load(_schema_text())
+    return copy.deepcopy(_schema())
 
 
 def _with_defaults(validator_class: type) -> type:
