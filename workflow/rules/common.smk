@@ -151,14 +151,14 @@ onstart:
             terrain,
             workflow.cores,
             records_done(Path("results")),
-            timed_seconds(Path("benchmarks/run_cosim", terrain).glob("*.tsv")),
+            timed_seconds(Path("results/benchmarks/run_cosim", terrain).glob("*.tsv")),
             calibration=config["calibration"],
             n_soils=n_soils,
             shears_done=shears_done(
                 Path("results"), config["calibration"], n_soils
             ),
             shear_timings=timed_seconds(
-                Path("benchmarks/shear_test").glob("*.tsv")
+                Path("results/benchmarks/shear_test").glob("*.tsv")
             ),
         )
     )

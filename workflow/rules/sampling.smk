@@ -11,7 +11,7 @@ checkpoint sample:
     log:
         "logs/sample.log",
     benchmark:
-        "benchmarks/sample.tsv"
+        "results/benchmarks/sample.tsv"
     conda:
         "../../envs/gspknn.yaml"
     resources:

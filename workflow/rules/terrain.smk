@@ -11,7 +11,7 @@ rule terrain:
     log:
         "logs/terrain.log",
     benchmark:
-        "benchmarks/terrain.tsv"
+        "results/benchmarks/terrain.tsv"
     conda:
         "../../envs/gspknn.yaml"
     params:
