@@ -151,7 +151,9 @@ onstart:
             terrain,
             workflow.cores,
             records_done(Path("results")),
-            timed_seconds(Path("results/benchmarks/run_cosim", terrain).glob("*.tsv")),
+            timed_seconds(
+                Path("results/benchmarks/run_cosim", terrain).glob("*.tsv")
+            ),
             calibration=config["calibration"],
             n_soils=n_soils,
             shears_done=shears_done(
