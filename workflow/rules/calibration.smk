@@ -29,7 +29,7 @@ rule shear_test:
     log:
         "logs/shear_test/set_{i}.log",
     benchmark:
-        "results/benchmarks/shear_test/set_{i}.tsv"
+        f"{BENCHMARKS}/shear_test/set_{{i}}.tsv"
     wildcard_constraints:
         i="[0-9]+",
     conda:

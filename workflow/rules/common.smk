@@ -18,6 +18,8 @@ check_consistency(config)
 
 DESIGNS = design_names(config["sampling"])
 ROLES = design_roles(config["sampling"])
+# Snakemake's per-job timings (benchmark:); the campaign estimate at start reads them back
+BENCHMARKS = "results/benchmarks"
 # table file name -> the kind `gspknn table` writes
 TABLE_KINDS = {
     "fig6": "fig6",
@@ -151,16 +153,14 @@ onstart:
             terrain,
             workflow.cores,
             records_done(Path("results")),
-            timed_seconds(
-                Path("results/benchmarks/run_cosim", terrain).glob("*.tsv")
-            ),
+            timed_seconds(Path(BENCHMARKS, "run_cosim", terrain).glob("*.tsv")),
             calibration=config["calibration"],
             n_soils=n_soils,
             shears_done=shears_done(
                 Path("results"), config["calibration"], n_soils
             ),
             shear_timings=timed_seconds(
-                Path("results/benchmarks/shear_test").glob("*.tsv")
+                Path(BENCHMARKS, "shear_test").glob("*.tsv")
             ),
         )
     )

@@ -15,7 +15,7 @@ rule run_cosim:
     log:
         "logs/run_cosim/{terrain_id}.log",
     benchmark:
-        f"results/benchmarks/run_cosim/{config['cosim']['terrain']}/{{terrain_id}}.tsv"
+        f"{BENCHMARKS}/run_cosim/{config['cosim']['terrain']}/{{terrain_id}}.tsv"
     conda:
         "../../envs/gspknn.yaml"
     threads: 1

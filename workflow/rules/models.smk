@@ -11,7 +11,7 @@ rule fig6_experiment:
     log:
         "logs/fig6_experiment/{design}.log",
     benchmark:
-        "results/benchmarks/fig6_experiment/{design}.tsv"
+        f"{BENCHMARKS}/fig6_experiment/{{design}}.tsv"
     conda:
         "../../envs/gspknn.yaml"
     threads: 1
@@ -37,7 +37,7 @@ rule table_experiment:
     log:
         "logs/table_experiment/{kind}.log",
     benchmark:
-        "results/benchmarks/table_experiment/{kind}.tsv"
+        f"{BENCHMARKS}/table_experiment/{{kind}}.tsv"
     wildcard_constraints:
         kind="table3|table4|table5",
     conda:
@@ -70,7 +70,7 @@ rule mobility_map:
     log:
         "logs/mobility_map.log",
     benchmark:
-        "results/benchmarks/mobility_map.tsv"
+        f"{BENCHMARKS}/mobility_map.tsv"
     conda:
         "../../envs/gspknn.yaml"
     threads: 1

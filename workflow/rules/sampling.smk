@@ -11,7 +11,7 @@ checkpoint sample:
     log:
         "logs/sample.log",
     benchmark:
-        "results/benchmarks/sample.tsv"
+        f"{BENCHMARKS}/sample.tsv"
     conda:
         "../../envs/gspknn.yaml"
     resources:

@@ -11,7 +11,7 @@ rule terrain:
     log:
         "logs/terrain.log",
     benchmark:
-        "results/benchmarks/terrain.tsv"
+        f"{BENCHMARKS}/terrain.tsv"
     conda:
         "../../envs/gspknn.yaml"
     params:
