@@ -21,6 +21,15 @@ The legs can run apart (on different machines, or a slice of the terrains per ca
 ``--start``, ``--n``, ``--jobs`` processes at once), each writing its rows to ``--out``; then
 ``--merge a.csv b.csv ...`` pairs the rows by terrain and prints the summary.
 
+Where the calibration's soils immobilise the vehicle at both fidelities, ``--micro`` runs a
+fixed micro-parameter set instead (the hifi leg's made similar to its grains) over
+``--slopes``, so that there is a speed to compare:
+
+    python benchmarks/bench_convergence.py --soil 8.1:36.3 --slopes 0 3 --device cuda:0 \
+        --micro '{"kn": 5e6, "ks": 2.5e6, "bn": 150, "bs": 50, "mu": 0.15, "mu_r": 0.3,
+                  "cohesion": 2e4}' --jobs 4 \
+        --settings '{"t_max": 6, "t_min": 3, "steady_window": 1.5}'
+
 The terrains default to the 20 of the validation design ``val_20`` (run ``snakemake -j2
 samples`` first). Each fidelity's ``cosim`` section is the config's with ``terrain: dem`` and
 its ``dem`` overrides (``--dem`` / ``--dem-hifi``, JSON), and ``--settings`` over its protocol.
@@ -46,20 +55,31 @@ from gspknn.calibration import load_calibration, similar_calibration  # noqa: E4
 from gspknn.config import validate_config  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrainSettings  # noqa: E402
 from gspknn.cosim.stage import USABLE, cosimulate  # noqa: E402
+from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.evaluation.metrics import class_edges, speed_classes  # noqa: E402
 
 KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "particles", "micro_kn")
+KEEP += ("micro_mu", "micro_mu_r", "micro_cohesion", "v_final")
 
 
 def _run(task: tuple) -> dict:
-    leg, terrain, params, model, similar_from = task
-    cal = load_calibration(model)
-    if similar_from is not None:
-        radius = DemTerrainSettings.from_dict(params["dem"]).radius
-        cal = similar_calibration(cal, similar_from, radius)
+    leg, terrain, params, model, similar_from, micro = task
+    radius = DemTerrainSettings.from_dict(params["dem"]).radius
+    cal = None
+    if micro is not None:  # a fixed set of the default grains, made similar to this leg's
+        micro = scale_to_radius(MicroParams.from_dict(micro), similar_from, radius)
+    else:
+        cal = load_calibration(model)
+        if similar_from is not None:
+            cal = similar_calibration(cal, similar_from, radius)
     t0 = time.perf_counter()
     rec, _ = cosimulate(
-        terrain["c_kpa"], terrain["phi_deg"], terrain["slope_deg"], params, calibration=cal
+        terrain["c_kpa"],
+        terrain["phi_deg"],
+        terrain["slope_deg"],
+        params,
+        calibration=cal,
+        micro=micro,
     )
     out = {**terrain, "leg": leg, **{k: rec.get(k) for k in KEEP}}
     out["wall_s"] = time.perf_counter() - t0
@@ -116,6 +136,24 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="m: the hifi calibration is --model made similar from grains of this radius",
     )
+    p.add_argument(
+        "--micro",
+        type=json.loads,
+        default=None,
+        help="a fixed micro-parameter set of the default grains instead of the calibration"
+        " (JSON over gspknn.dem.MicroParams' defaults); the hifi leg gets it made similar",
+    )
+    p.add_argument(
+        "--slopes",
+        type=float,
+        nargs="+",
+        help="with --micro: terrains of these slopes (deg) instead of --terrains",
+    )
+    p.add_argument(
+        "--soil",
+        default="nan:nan",
+        help="with --slopes: c_kpa:phi_deg, the label of the set's soil (its shear test's)",
+    )
     p.add_argument("--legs", nargs="+", choices=("default", "hifi"), default=["default", "hifi"])
     p.add_argument("--dem", type=json.loads, default={}, help="default cosim.dem overrides")
     p.add_argument("--dem-hifi", type=json.loads, default={"radius": 0.015})
@@ -133,21 +171,44 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     cosim = cfg["cosim"]
     base = {**cosim, "terrain": "dem", "settings": {**cosim.get("settings", {}), **args.settings}}
-    if args.model is None:
-        p.error("--model is required")
-    if "hifi" in args.legs and (args.model_hifi is None) == (args.similar_from is None):
-        p.error("the hifi leg needs either --model-hifi or --similar-from")
-    fidelity = {
-        "default": ({**base, "dem": {**args.dem, "device": args.device}}, args.model, None),
-        "hifi": (
-            {**base, "dem": {**args.dem_hifi, "device": args.device}},
-            args.model_hifi or args.model,
-            args.similar_from,
-        ),
-    }
+    default_dem = {**args.dem, "device": args.device}
+    hifi_dem = {**args.dem_hifi, "device": args.device}
+    if args.micro is not None:
+        if args.model or args.model_hifi or args.similar_from:
+            p.error("--micro replaces the calibration: no --model, --model-hifi, --similar-from")
+        try:
+            MicroParams.from_dict(args.micro)
+        except ValueError as exc:
+            p.error(f"--micro: {exc}")
+        r0 = DemTerrainSettings.from_dict(default_dem).radius  # the set's grains
+        fidelity = {
+            "default": ({**base, "dem": default_dem}, None, r0, args.micro),
+            "hifi": ({**base, "dem": hifi_dem}, None, r0, args.micro),
+        }
+    else:
+        if args.model is None:
+            p.error("--model (or --micro) is required")
+        if "hifi" in args.legs and (args.model_hifi is None) == (args.similar_from is None):
+            p.error("the hifi leg needs either --model-hifi or --similar-from")
+        fidelity = {
+            "default": ({**base, "dem": default_dem}, args.model, None, None),
+            "hifi": (
+                {**base, "dem": hifi_dem},
+                args.model_hifi or args.model,
+                args.similar_from,
+                None,
+            ),
+        }
     cols = ["terrain_id", "c_kpa", "phi_deg", "slope_deg"]
-    read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # CSV: no pyarrow
-    terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
+    if args.slopes is not None:
+        if args.micro is None:
+            p.error("--slopes needs --micro (the calibration's terrains come from --terrains)")
+        c, phi = (float(x) for x in args.soil.split(":"))
+        rows = [(f"slope{s:g}", c, phi, s) for s in args.slopes]
+        terrains = pd.DataFrame(rows, columns=cols)
+    else:
+        read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # no pyarrow
+        terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
     tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
     print(
         f"{len(terrains)} terrains from {args.terrains} (rows {args.start}-"

@@ -11,6 +11,7 @@ import pytest
 from gspknn.cli import EXIT_BAD_INPUT, main
 from gspknn.config import ConfigError, validate_section
 from gspknn.cosim.stage import collect_dataset, cosimulate
+from gspknn.dem import MicroParams
 from gspknn.sampling import terrain_id
 
 FAST = {"terrain": "rigid", "settings": {"t_max": 20.0}}
@@ -92,6 +93,35 @@ def test_cli_refuses_a_mismatched_terrain_id(tmp_path, capsys) -> None:
 def test_bad_cosim_inputs(c, phi, slope, params, match) -> None:
     with pytest.raises(ConfigError, match=match):
         cosimulate(c, phi, slope, validate_section("cosim", params))
+
+
+def test_fixed_micro_parameters_are_for_dem_alone_and_not_beside_a_calibration() -> None:
+    micro = MicroParams(mu=0.15, mu_r=0.3, cohesion=2.0e4)
+    with pytest.raises(ConfigError, match="for dem only"):
+        cosimulate(7.6, 32.8, 5.0, validate_section("cosim", {"terrain": "bekker"}), micro=micro)
+    dem = validate_section("cosim", {"terrain": "dem"})
+    with pytest.raises(ConfigError, match="not both"):
+        cosimulate(7.6, 32.8, 5.0, dem, calibration=object(), micro=micro)
+
+
+def test_fixed_micro_parameters_drive_the_dem_run_and_are_recorded() -> None:
+    """A benchmark's fixed set stands in for the calibration: the run is made with it (a
+    stronger soil, in cohesion, carries the resting wheel higher) and records it."""
+    params = {
+        "terrain": "dem",
+        "dem": {"radius": 0.04, "depth": 0.32, "margin": 0.1, "device": "cpu"},
+        "settings": {"t_max": 0.3, "t_min": 0.1, "steady_window": 0.1, "initial_speed": 0.0},
+    }
+    params = validate_section("cosim", params)
+    recs = {}
+    for coh in (0.0, 1.0e5):
+        micro = MicroParams(mu=0.5, mu_r=0.1, cohesion=coh)
+        recs[coh], _ = cosimulate(7.6, 32.8, 0.0, params, micro=micro)
+        assert recs[coh]["micro_cohesion"] == coh
+        assert recs[coh]["micro_mu_r"] == 0.1
+        assert recs[coh]["particles"] > 0
+    print({k: (r["status"], r["sinkage"]) for k, r in recs.items()})
+    assert recs[1.0e5]["sinkage"] < recs[0.0]["sinkage"]
 
 
 def _manifest(n: int) -> pd.DataFrame:

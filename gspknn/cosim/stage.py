@@ -27,13 +27,16 @@ def cosimulate(
     trajectory: bool = False,
     calibration: Any = None,
     progress: Any = None,
+    micro: Any = None,
 ) -> tuple[dict[str, Any], pd.DataFrame | None]:
     """Run one co-simulation; returns the flat run record and, if asked, the trajectory.
 
     The record carries ``v_kmh`` (the maximum attainable speed in km/h, 0 for an immobilised
     vehicle, NaN for a run that failed or timed out) beside the simulator's own fields. The
     ``dem`` terrain needs ``calibration`` (the SVM of section III-B): its micro-parameters for
-    the terrain's (c, phi) are recorded with the run.
+    the terrain's (c, phi) are recorded with the run. A fixed set of micro-parameters
+    (``micro``, a ``gspknn.dem.MicroParams``) replaces the calibration's pick, as benchmarks
+    do; the terrain's c and phi then only label the run.
     """
     from gspknn.cosim.run import CosimSettings, simulate_vmax
     from gspknn.vehicle.hmmwv import HMMWVParams
@@ -56,20 +59,26 @@ def cosimulate(
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"cosim: {exc}") from exc
     micro_fields: dict[str, float] = {}
-    micro = None
     if params["terrain"] == "dem":
         from gspknn.calibration.svm import predict_micro
         from gspknn.dem import MicroParams
         from gspknn.dem.params import MICRO_NAMES
 
-        if calibration is None:
-            raise ConfigError("cosim.terrain dem: the calibration model (--model) is required")
-        values = predict_micro(calibration, c_kpa, phi_deg)[0]
-        micro_fields = {f"micro_{k}": float(v) for k, v in zip(MICRO_NAMES, values, strict=True)}
-        try:
-            micro = MicroParams.from_dict(dict(zip(MICRO_NAMES, values.tolist(), strict=True)))
-        except ValueError as exc:
-            raise ConfigError(f"calibration model: predicted micro-parameters: {exc}") from exc
+        if (calibration is None) == (micro is None):
+            raise ConfigError(
+                "cosim.terrain dem: the calibration model (--model) is required"
+                if micro is None
+                else "cosim.terrain dem: give the calibration or fixed micro-parameters, not both"
+            )
+        if micro is None:
+            values = predict_micro(calibration, c_kpa, phi_deg)[0].tolist()
+            try:
+                micro = MicroParams.from_dict(dict(zip(MICRO_NAMES, values, strict=True)))
+            except ValueError as exc:
+                raise ConfigError(f"calibration model: predicted micro-parameters: {exc}") from exc
+        micro_fields = {f"micro_{k}": float(getattr(micro, k)) for k in MICRO_NAMES}
+    elif micro is not None:
+        raise ConfigError(f"cosim.terrain {params['terrain']}: micro-parameters are for dem only")
     record = simulate_vmax(
         c_kpa,
         phi_deg,
