@@ -58,8 +58,8 @@ from gspknn.cosim.stage import USABLE, cosimulate  # noqa: E402
 from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.evaluation.metrics import class_edges, speed_classes  # noqa: E402
 
-KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "particles", "micro_kn")
-KEEP += ("micro_mu", "micro_mu_r", "micro_cohesion", "v_final")
+KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "particles", "v_final")
+KEEP += ("micro_kn", "micro_mu", "micro_mu_r", "micro_cohesion")  # the set the run used
 
 
 def _run(task: tuple) -> dict:
@@ -151,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--soil",
-        default="nan:nan",
-        help="with --slopes: c_kpa:phi_deg, the label of the set's soil (its shear test's)",
+        default=None,
+        help="with --slopes (required): c_kpa:phi_deg, the set's soil label (its shear test's)",
     )
     p.add_argument("--legs", nargs="+", choices=("default", "hifi"), default=["default", "hifi"])
     p.add_argument("--dem", type=json.loads, default={}, help="default cosim.dem overrides")
@@ -203,7 +203,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.slopes is not None:
         if args.micro is None:
             p.error("--slopes needs --micro (the calibration's terrains come from --terrains)")
-        c, phi = (float(x) for x in args.soil.split(":"))
+        try:
+            c, phi = (float(x) for x in (args.soil or "").split(":"))
+        except ValueError:
+            p.error(f"--soil: give c_kpa:phi_deg, the set's sheared soil; got {args.soil!r}")
         rows = [(f"slope{s:g}", c, phi, s) for s in args.slopes]
         terrains = pd.DataFrame(rows, columns=cols)
     else:

@@ -64,11 +64,11 @@ def cosimulate(
         from gspknn.dem import MicroParams
         from gspknn.dem.params import MICRO_NAMES
 
-        if (calibration is None) == (micro is None):
+        if calibration is None and micro is None:
+            raise ConfigError("cosim.terrain dem: the calibration model (--model) is required")
+        if calibration is not None and micro is not None:
             raise ConfigError(
-                "cosim.terrain dem: the calibration model (--model) is required"
-                if micro is None
-                else "cosim.terrain dem: give the calibration or fixed micro-parameters, not both"
+                "cosim.terrain dem: give the calibration or fixed micro-parameters, not both"
             )
         if micro is None:
             values = predict_micro(calibration, c_kpa, phi_deg)[0].tolist()
