@@ -213,9 +213,12 @@ def main(argv: list[str] | None = None) -> int:
         read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # no pyarrow
         terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
     tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
+    if args.slopes is not None:
+        source = f"soil {c:g} kPa, {phi:g} deg at slopes {args.slopes}"
+    else:
+        source = f"{args.terrains} (rows {args.start}-{args.start + len(terrains) - 1})"
     print(
-        f"{len(terrains)} terrains from {args.terrains} (rows {args.start}-"
-        f"{args.start + len(terrains) - 1}); legs {args.legs}; device {args.device};"
+        f"{len(terrains)} terrains: {source}; legs {args.legs}; device {args.device};"
         f" {args.jobs} at once",
         flush=True,
     )
