@@ -351,13 +351,16 @@ def add_cosim(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--phi", type=float, required=True, help="Friction angle phi (deg).")
     p.add_argument("--slope", type=float, required=True, help="Slope theta (deg), uphill.")
     p.add_argument(
-        "--params", type=_json_arg, default={}, help="The cosim config (JSON); defaults if empty."
+        "--params",
+        type=_json_arg,
+        default={},
+        help="The cosim config section (JSON); the keys left out take their defaults.",
     )
     p.add_argument(
         "--terrain",
         choices=("rigid", "bekker", "dem"),
         default=None,
-        help="Override the params' wheel-terrain model.",
+        help="The wheel-terrain model (required unless --params names one; overrides it).",
     )
     p.add_argument(
         "--terrain-id",
@@ -386,6 +389,8 @@ def run_cosim(args: argparse.Namespace) -> None:
     params = dict(args.params)
     if args.terrain:
         params["terrain"] = args.terrain
+    if "terrain" not in params:
+        raise ConfigError("--terrain: give the wheel-terrain model (rigid, bekker or dem)")
     params = validate_section("cosim", params)
     tid = terrain_id(args.c, args.phi, args.slope, params)
     if args.terrain_id and args.terrain_id != tid:

@@ -157,3 +157,15 @@ def test_dem_cosim_without_a_usable_calibration_model(
     assert main(args) == EXIT_BAD_INPUT
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_cosim_without_a_terrain_model_names_the_flag(tmp_path, capsys) -> None:
+    """The wheel-terrain model has no default (the config chooses it): a run that names none
+    stops before simulating, says which flag is missing and writes nothing."""
+    out = tmp_path / "run.parquet"
+    args = ["cosim", "--c", "7.6", "--phi", "32.8", "--slope", "12", "--out", str(out)]
+    assert main(args) == EXIT_BAD_INPUT
+    assert "--terrain: give the wheel-terrain model" in capsys.readouterr().err
+    assert not out.exists()
+    assert main([*args, "--params", '{"terrain": "bekker", "settings": {"t_max": 0.2}}']) == 0
+    assert pd.read_parquet(out)["terrain"].item() == "bekker"

@@ -181,7 +181,6 @@ properties:
       terrain:
         type: string
         enum: [rigid, bekker, dem]
-        default: dem
         description: Wheel-terrain model of the co-simulation.
       settings:
         type: object
