@@ -20,6 +20,6 @@ dependencies:
   - snakemake-minimal>=9,<10
   - pip
   - pip:
-      - warp-lang>=1.12
+      - warp-lang>=1.12,<2
       # the gspknn package itself (pip runs in this file's folder)
       - -e ..
