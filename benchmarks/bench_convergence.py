@@ -209,14 +209,12 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--soil: give c_kpa:phi_deg, the set's sheared soil; got {args.soil!r}")
         rows = [(f"slope{s:g}", c, phi, s) for s in args.slopes]
         terrains = pd.DataFrame(rows, columns=cols)
+        source = f"soil {c:g} kPa, {phi:g} deg at slopes {args.slopes}"
     else:
         read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # no pyarrow
         terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
-    tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
-    if args.slopes is not None:
-        source = f"soil {c:g} kPa, {phi:g} deg at slopes {args.slopes}"
-    else:
         source = f"{args.terrains} (rows {args.start}-{args.start + len(terrains) - 1})"
+    tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
     print(
         f"{len(terrains)} terrains: {source}; legs {args.legs}; device {args.device};"
         f" {args.jobs} at once",
