@@ -62,8 +62,19 @@ KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "partic
 KEEP += ("micro_kn", "micro_mu", "micro_mu_r", "micro_cohesion")  # the set the run used
 
 
+def _progress(leg: str, terrain_id: str):
+    """A line per simulated second of one run: where a long run stands (``--progress``)."""
+    t0 = time.perf_counter()
+
+    def report(t: float, v: float) -> None:
+        wall = time.perf_counter() - t0
+        print(f"    {leg} {terrain_id}: t {t:.1f} s, v {v:.2f} m/s, wall {wall:.0f} s", flush=True)
+
+    return report
+
+
 def _run(task: tuple) -> dict:
-    leg, terrain, params, model, similar_from, micro = task
+    leg, terrain, params, model, similar_from, micro, progress = task
     radius = DemTerrainSettings.from_dict(params["dem"]).radius
     cal = None
     if micro is not None:  # a fixed set of the default grains, made similar to this leg's
@@ -80,6 +91,7 @@ def _run(task: tuple) -> dict:
         params,
         calibration=cal,
         micro=micro,
+        progress=_progress(leg, terrain["terrain_id"]) if progress else None,
     )
     out = {**terrain, "leg": leg, **{k: rec.get(k) for k in KEEP}}
     out["wall_s"] = time.perf_counter() - t0
@@ -161,6 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--device", default="auto")
     p.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
     p.add_argument("--out", type=Path, default=None, help="CSV of the runs")
+    p.add_argument("--progress", action="store_true", help="a line per simulated second of a run")
     p.add_argument("--merge", type=Path, nargs="+", help="summarise these CSVs of runs instead")
     args = p.parse_args(argv)
 
@@ -214,7 +227,11 @@ def main(argv: list[str] | None = None) -> int:
         read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # no pyarrow
         terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
         source = f"{args.terrains} (rows {args.start}-{args.start + len(terrains) - 1})"
-    tasks = [(leg, row, *fidelity[leg]) for row in terrains.to_dict("records") for leg in args.legs]
+    tasks = [
+        (leg, row, *fidelity[leg], args.progress)
+        for row in terrains.to_dict("records")
+        for leg in args.legs
+    ]
     print(
         f"{len(terrains)} terrains: {source}; legs {args.legs}; device {args.device};"
         f" {args.jobs} at once",
