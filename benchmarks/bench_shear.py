@@ -10,6 +10,9 @@ rho_s), the default box's own is 2e-3), ``--pressures`` sets the normal stresses
 ``--micro`` overrides the micro-parameters: a study of the strength at a wheel's rate and
 confinement rather than the calibration's.
 
+``--dt-fraction`` repeats it at each DEM time step, as a fraction of the critical step
+(``gspknn.dem.solver``; the default 0.5): a time-step convergence check of the strength.
+
 ``--radius`` shears finer (or coarser) grains in the same box (the grain count scaled by the
 cube of the size ratio, as ``config/hifi.yaml`` does); with ``--similar`` the micro-parameters
 are scaled with the size (``gspknn.dem.scale_to_radius``), a test of whether a calibration
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import sys
 import time
@@ -49,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scale", type=float, nargs="+", default=[1.0])
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--inertial-number", type=float, nargs="+", default=None)
+    p.add_argument(
+        "--dt-fraction", type=float, nargs="+", default=None, help="DEM steps / critical step"
+    )
     p.add_argument("--pressures", type=float, nargs="+", default=[25.0, 50.0, 100.0], help="kPa")
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides (JSON)")
     p.add_argument("--radius", type=float, default=None, help="m, grain radius (same box)")
@@ -79,28 +86,32 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(f"device {device} ({wp.get_device(device).name}); preset {args.preset}; micro {micro}")
     print(f"pressures {args.pressures} kPa")
-    print("scale  inertial_no  n_particles  c_kpa   phi_deg  r2      wall_s  per_pressure_s")
+    print(
+        "scale  inertial_no  dt_frac  n_particles  c_kpa   phi_deg  r2      wall_s  dt_s"
+        "      per_pressure_s"
+    )
     rates = args.inertial_number or [base.inertial_number]
+    fractions = args.dt_fraction or [base.solver.dt_fraction]
     pressures = [1e3 * v for v in args.pressures]
-    for k in args.scale:
-        for inertial in rates:
-            s = dataclasses.replace(
-                base,
-                length=base.length * k,
-                width=base.width * k,
-                n_particles=round(base.n_particles * k * k),
-                inertial_number=inertial,
-            )
-            t0 = time.perf_counter()
-            res = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
-            wall = time.perf_counter() - t0
-            per = [r.wall_time_s for r in res.results]
-            print(
-                f"{k:5.2f}  {inertial:11.3g}  {res.results[0].n_particles:11d}  {res.c_kpa:6.2f}"
-                f"  {res.phi_deg:7.2f}  {res.r2:.4f}  {wall:6.1f}"
-                f"  {' '.join(f'{t:.1f}' for t in per)}",
-                flush=True,
-            )
+    for k, inertial, frac in itertools.product(args.scale, rates, fractions):
+        s = dataclasses.replace(
+            base,
+            length=base.length * k,
+            width=base.width * k,
+            n_particles=round(base.n_particles * k * k),
+            inertial_number=inertial,
+            solver=dataclasses.replace(base.solver, dt_fraction=frac),
+        )
+        t0 = time.perf_counter()
+        res = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
+        wall = time.perf_counter() - t0
+        per = [r.wall_time_s for r in res.results]
+        print(
+            f"{k:5.2f}  {inertial:11.3g}  {frac:7.3g}  {res.results[0].n_particles:11d}"
+            f"  {res.c_kpa:6.2f}  {res.phi_deg:7.2f}  {res.r2:.4f}  {wall:6.1f}"
+            f"  {res.results[0].dt_s:.2e}  {' '.join(f'{t:.1f}' for t in per)}",
+            flush=True,
+        )
     return 0
 
 
