@@ -62,6 +62,12 @@ wall s (three pressures)      105            68             52-55          46-49
 
 (c kPa, phi deg.) At I = 0.03 the same first set gives 28.4 kPa, 52.9 deg: the grains are
 rate-strengthening well above these rates.
+
+The DEM step (``solver.dt_fraction`` of the critical step, 0.5 by default) is not shown
+converged: over 7-10 seeds of the set (0.5, 0.1, 20 kPa) the step 1.0 gives the default's
+(c, phi) within the packings' scatter (6.6 +- 1.1 kPa, 42.1 +- 1.5 deg against 7.3 +- 2.3,
+42.3 +- 1.6), but 0.25 gives 5.7 +- 1.1 kPa and 44.3 +- 1.1 deg (``bench_shear.py
+--dt-fraction``; README, "The time step").
 """
 
 from __future__ import annotations
