@@ -42,6 +42,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -62,7 +63,7 @@ KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "partic
 KEEP += ("micro_kn", "micro_mu", "micro_mu_r", "micro_cohesion")  # the set the run used
 
 
-def _progress(leg: str, terrain_id: str):
+def _progress(leg: str, terrain_id: str) -> Callable[[float, float], None]:
     """A line per simulated second of one run: where a long run stands (``--progress``)."""
     t0 = time.perf_counter()
 
