@@ -6,7 +6,7 @@ boxes (``--scale k`` multiplies the box's length and width by k, the grain count
     python benchmarks/bench_shear.py --micro '{"cohesion": 5e4}' --inertial-number 2e-3 0.1 0.3
 
 ``--inertial-number`` repeats the campaign at each shear rate (I = gamma_dot d / sqrt(sigma /
-rho_s), the default box's own is 2e-3), ``--pressures`` sets the normal stresses (kPa) and
+rho_s), the default since 2026-12-15 is 4e-3), ``--pressures`` sets the normal stresses (kPa) and
 ``--micro`` overrides the micro-parameters: a study of the strength at a wheel's rate and
 confinement rather than the calibration's.
 
