@@ -1,4 +1,5 @@
-"""Discrete element soil engine on NVIDIA Warp (CPU and CUDA) and the direct shear test.
+"""Discrete element soil engine on NVIDIA Warp (CPU and CUDA), the direct shear test and the
+plate sinkage test.
 
 Only numpy and warp are imported here (pandas only inside ``ShearResult.to_frame``), so the
 engine and its benchmark run without the rest of the project's dependencies.
@@ -11,6 +12,15 @@ from .params import (
     MicroParams,
     ParticleSpec,
     scale_to_radius,
+)
+from .plate import (
+    BekkerFit,
+    PlateCampaign,
+    PlateResult,
+    PlateRig,
+    PlateSettings,
+    bekker_fit,
+    plate_sinkage_campaign,
 )
 from .shear import (
     CampaignResult,
@@ -34,6 +44,7 @@ from .solver import (
 )
 
 __all__ = [
+    "BekkerFit",
     "CALIBRATION_RANGES",
     "MICRO_NAMES",
     "MICRO_UNITS",
@@ -45,13 +56,19 @@ __all__ = [
     "MicroParams",
     "NeighbourCapacityError",
     "ParticleSpec",
+    "PlateCampaign",
+    "PlateResult",
+    "PlateRig",
+    "PlateSettings",
     "ShearResult",
     "ShearRig",
     "ShearSettings",
     "SimulationUnstable",
     "SolverSettings",
+    "bekker_fit",
     "critical_time_step",
     "mohr_coulomb_fit",
+    "plate_sinkage_campaign",
     "resolve_device",
     "run_shear_test",
     "scale_to_radius",
