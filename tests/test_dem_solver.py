@@ -154,6 +154,23 @@ def test_snapshot_restore_replays_exactly() -> None:
     np.testing.assert_array_equal(s.positions(), a)
 
 
+@pytest.mark.parametrize("graphs", [False, True])
+def test_set_time_step_replays_a_solver_built_with_that_step(graphs: bool) -> None:
+    fine = bed(300, 0.24, seed=4, settings=SolverSettings(dt_fraction=0.25, use_graphs=graphs))
+    s = bed(300, 0.24, seed=4, settings=SolverSettings(use_graphs=graphs))
+    s.advance(0.01)  # records (and on graphs captures) the launches at the default step
+    s.restore(fine.snapshot())
+    s.set_time_step(fine.dt)
+    for solver in (fine, s):
+        solver.advance(0.03)
+    assert s.dt == fine.dt == pytest.approx(0.5 * fine.dt_crit * 0.5)
+    np.testing.assert_array_equal(s.positions(), fine.positions())
+    with pytest.raises(ValueError, match="stable limit"):
+        s.set_time_step(1.01 * critical_time_step(MICRO, float(s.masses.min())))
+    with pytest.raises(ValueError, match="positive"):
+        s.set_time_step(float("nan"))
+
+
 @pytest.mark.parametrize(
     ("corrupt", "cause"),
     [("speed", "speed"), ("nan", "non-finite"), ("energy", "kinetic energy")],

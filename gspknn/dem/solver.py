@@ -1189,6 +1189,21 @@ class DemSolver:
             self._hr_new.zero_()
         self.micro = micro
 
+    def set_time_step(self, dt: float) -> None:
+        """Change the time step (s) between steps: the launches are recorded anew with it and
+        captured graphs dropped. Raises ValueError above the stable limit of the current
+        micro-parameters (``critical_time_step``)."""
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"time step must be positive, got {dt}")
+        dt_crit = critical_time_step(self.micro, float(self.masses.min()))
+        if dt > dt_crit:
+            raise ValueError(f"time step {dt:.3e} s exceeds the stable limit {dt_crit:.3e} s")
+        self.dt = dt
+        self._record_launches()
+        if self.graphs is not None:
+            self.graphs = {}
+
     def _body_index(self, body: int | str) -> int:
         if isinstance(body, str):
             for i, bd in enumerate(self.bodies):
