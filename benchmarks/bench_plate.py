@@ -12,7 +12,9 @@ mu 0.5, mu_r 0.1, cohesion 2e4 Pa); ``--model`` takes them from a calibration at
 writes every record (CSV). The table gives, per plate, the mean pressure over the deeper half of
 the travel (``z_max / 2`` to ``z_max``) and, with ``--soil``, Reece's over the same records and
 their ratio DEM / Reece (below 1: the DEM bed is softer than the law the Bekker-Wong vehicle
-drives on).
+drives on), and Vesic's ultimate bearing pressure of a square footing at the soil's (c, phi),
+the bed's unit weight and the records' mean depth (``gspknn.dem.plate.bearing_capacity``), and
+DEM / Vesic.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from gspknn.dem import MicroParams  # noqa: E402
-from gspknn.dem.plate import PlateRig, PlateSettings, bekker_fit  # noqa: E402
+from gspknn.dem.plate import PlateRig, PlateSettings, bearing_capacity, bekker_fit  # noqa: E402
 from gspknn.dem.solver import resolve_device  # noqa: E402
 
 MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=2.0e4)
@@ -84,7 +86,11 @@ def main(argv: list[str] | None = None) -> int:
         f"bed: {rig.solver.n} grains, settled in {rig.settle_time:.2f} simulated s, "
         f"{rig.settle_wall_time:.1f} wall s; speed {s.speed} m/s, z_max {s.max_sinkage} m"
     )
-    print("width_m  p_deep_kpa  reece_kpa  ratio   p(z_max/2)  steps   wall_s  particle_steps_s")
+    g = -float(s.solver.gravity[2])
+    print(
+        "width_m  p_deep_kpa  reece_kpa  ratio   vesic_kpa  ratio   p(z_max/2)  steps   wall_s"
+        "  particle_steps_s"
+    )
     results, rows = [], []
     for b in s.plate_widths:
         res = rig.run(b)
@@ -94,9 +100,14 @@ def main(argv: list[str] | None = None) -> int:
         p_dem = float(res.pressure_pa[deep].mean())
         if soil is not None:
             p_law = float((soil.k(b) * res.sinkage_m[deep] ** soil.n).mean())
+            gamma = float(rig.solver.masses.sum()) * g / (s.length * s.width * res.surface_m)
+            q_ult = bearing_capacity(
+                soil.cohesion, soil.phi_deg, b, b, gamma, float(res.sinkage_m[deep].mean())
+            )
             law = f"{p_law / 1e3:9.1f}  {p_dem / p_law:6.3f}"
+            law += f"  {q_ult / 1e3:9.1f}  {p_dem / q_ult:6.3f}"
         else:
-            law = f"{'-':>9}  {'-':>6}"
+            law = f"{'-':>9}  {'-':>6}  {'-':>9}  {'-':>6}"
         rate = res.n_particles * res.steps * rig.solver.substeps / res.wall_time_s
         print(
             f"{b:7.3f}  {p_dem / 1e3:10.1f}  {law}  {res.pressure_at(0.5 * z_max) / 1e3:10.1f}"

@@ -9,7 +9,13 @@ import pytest
 
 from gspknn.cosim.terrains import BekkerSoil
 from gspknn.dem import MicroParams
-from gspknn.dem.plate import PlateRig, PlateSettings, bekker_fit
+from gspknn.dem.plate import (
+    PlateRig,
+    PlateSettings,
+    bearing_capacity,
+    bearing_capacity_factors,
+    bekker_fit,
+)
 
 SMOOTH = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.05, mu_r=0.0, cohesion=0.0)
 ROUGH = SMOOTH.replace(mu=0.5, mu_r=0.1)
@@ -41,6 +47,33 @@ def test_bekker_fit_one_plate_and_the_fit_range() -> None:
         bekker_fit([(0.0, z, p)])
     with pytest.raises(ValueError, match="at least one curve"):
         bekker_fit([])
+
+
+@pytest.mark.parametrize(
+    ("phi", "factors"),
+    # Vesic's table (1973; e.g. Das, Principles of Foundation Engineering, Table 3.3)
+    [(0.0, (5.14, 1.00, 0.00)), (20.0, (14.83, 6.40, 5.39)), (30.0, (30.14, 18.40, 22.40))],
+)
+def test_bearing_capacity_factors_match_vesic_table(phi: float, factors: tuple) -> None:
+    assert bearing_capacity_factors(phi) == pytest.approx(factors, abs=0.01)
+
+
+def test_bearing_capacity_limits() -> None:
+    # Prandtl's strip punch on an undrained clay: (pi + 2) c; a square one: x 1.2 (De Beer)
+    assert bearing_capacity(10e3, 0.0, 0.2, 1e6, 18e3) == pytest.approx(51.4e3, rel=1e-3)
+    assert bearing_capacity(10e3, 0.0, 0.2, 0.2, 18e3) == pytest.approx(
+        1.19468 * 51.416e3, rel=1e-3
+    )
+    # cohesionless surface footing: linear in the width; the surcharge adds gamma D N_q s_q
+    q1 = bearing_capacity(0.0, 35.0, 0.1, 0.1, 15e3)
+    assert bearing_capacity(0.0, 35.0, 0.2, 0.2, 15e3) == pytest.approx(2.0 * q1)
+    _, n_q, _ = bearing_capacity_factors(35.0)
+    deep = bearing_capacity(0.0, 35.0, 0.1, 0.1, 15e3, depth=0.05)
+    assert deep - q1 == pytest.approx(15e3 * 0.05 * n_q * (1.0 + 0.7002), rel=1e-3)
+    with pytest.raises(ValueError, match="friction angle"):
+        bearing_capacity_factors(90.0)
+    with pytest.raises(ValueError, match="gamma"):
+        bearing_capacity(1e3, 30.0, 0.0, 0.1, 15e3)
 
 
 @pytest.mark.parametrize(

@@ -238,6 +238,48 @@ def bekker_fit(curves: Any, z_min: float = 0.0) -> BekkerFit:
     return BekkerFit(n, float(kc), float(kphi), tuple(float(v) for v in k), tuple(widths), r2)
 
 
+def bearing_capacity_factors(phi_deg: float) -> tuple[float, float, float]:
+    """Vesic's (1973) bearing capacity factors (N_c, N_q, N_gamma) at friction angle phi:
+    N_q = e^(pi tan phi) tan^2(45 deg + phi / 2) (Prandtl, Reissner), N_c = (N_q - 1) cot phi
+    (pi + 2 at phi = 0), N_gamma = 2 (N_q + 1) tan phi."""
+    if not 0.0 <= phi_deg < 90.0:
+        raise ValueError(f"friction angle must lie in [0, 90) degrees, got {phi_deg}")
+    t = math.tan(math.radians(phi_deg))
+    n_q = math.exp(math.pi * t) * math.tan(math.radians(45.0 + 0.5 * phi_deg)) ** 2
+    n_c = (n_q - 1.0) / t if t > 0.0 else math.pi + 2.0
+    return n_c, n_q, 2.0 * (n_q + 1.0) * t
+
+
+def bearing_capacity(
+    cohesion: float,
+    phi_deg: float,
+    width: float,
+    length: float,
+    unit_weight: float,
+    depth: float = 0.0,
+) -> float:
+    """Ultimate bearing pressure (Pa) of a rigid rectangular footing B x L (B <= L) at depth D
+    in a Mohr-Coulomb soil (c Pa, phi deg, gamma N/m^3), Vesic (1973) with De Beer's shape
+    factors and no depth factors:
+
+        q_ult = s_c c N_c + s_q gamma D N_q + s_gamma gamma B N_gamma / 2,
+        s_c = 1 + (B / L)(N_q / N_c),  s_q = 1 + (B / L) tan phi,  s_gamma = 1 - 0.4 B / L.
+
+    A reference for the plate test's plateau, not a prediction of it: the theory assumes a
+    continuum in general shear failure, the DEM plate is a few grains wide."""
+    b, ll = sorted((float(width), float(length)))
+    if not b > 0.0 or not unit_weight > 0.0 or cohesion < 0.0 or depth < 0.0:
+        raise ValueError("bearing_capacity needs B, L, gamma > 0 and c, D >= 0")
+    n_c, n_q, n_g = bearing_capacity_factors(phi_deg)
+    ratio = b / ll
+    s_c = 1.0 + ratio * n_q / n_c
+    s_q = 1.0 + ratio * math.tan(math.radians(phi_deg))
+    s_g = 1.0 - 0.4 * ratio
+    return (
+        s_c * cohesion * n_c + s_q * unit_weight * depth * n_q + 0.5 * s_g * unit_weight * b * n_g
+    )
+
+
 class PlateRig:
     """A settled bed in an open box, reusable for several plates."""
 
