@@ -15,11 +15,29 @@ from typing import Any
 # default fidelity's warm-started run (4 simulated s at 107 wall s per simulated second plus
 # 28 s of bed settling).
 DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.4, "dem": 460.0}
-# Seconds per direct shear test (three pressures) when none has been timed: the mean of the
-# default campaign's first 39 jobs in the same run (inertial number 4e-3, beside the
-# co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3), and the quick
+# Seconds per direct shear test (three pressures) when none has been timed, and the DEM step
+# (fraction of the critical step) they were measured at; a test's time is inversely
+# proportional to the step (the 80 sets at 1.0 took 0.51 of their time at 0.5, 2026-12-17).
+# default: the mean of the default campaign's first 39 jobs (inertial number 4e-3, beside the
+# co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3); quick: the quick
 # preset's (README, Performance).
-DEFAULT_SECONDS_PER_SHEAR = {"default": 110.0, "quick": 8.0}
+DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
+# SolverSettings' default dt_fraction (gspknn.dem.solver; not imported here, which would load
+# Warp when the workflow starts; tests/test_campaign.py checks that the two agree)
+SOLVER_DT_FRACTION = 0.5
+
+
+def shear_dt_fraction(calibration: dict[str, Any]) -> float:
+    """The DEM step (fraction of the critical step) of a ``calibration`` config's shear tests."""
+    solver = calibration["shear"].get("overrides", {}).get("solver", {})
+    return float(solver.get("dt_fraction", SOLVER_DT_FRACTION))
+
+
+def default_seconds_per_shear(calibration: dict[str, Any]) -> float:
+    """Seconds per shear test of a ``calibration`` config when none has been timed: the
+    preset's measured time scaled to its DEM step."""
+    seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR[calibration["shear"]["preset"]]
+    return seconds * measured_at / shear_dt_fraction(calibration)
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:
@@ -134,8 +152,8 @@ def estimate(
     preset = calibration["shear"]["preset"]
     per_shear, src = _per_job(
         shear_timings,
-        DEFAULT_SECONDS_PER_SHEAR[preset],
-        f"default for the {preset} preset",
+        default_seconds_per_shear(calibration),
+        f"default for the {preset} preset at dt_fraction {shear_dt_fraction(calibration):g}",
         "shear jobs",
     )
     shear_seconds = shear_todo * per_shear / cores

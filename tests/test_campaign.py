@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
+
 from gspknn.campaign import (
     DEFAULT_SECONDS_PER_RUN,
     DEFAULT_SECONDS_PER_SHEAR,
+    SOLVER_DT_FRACTION,
+    default_seconds_per_shear,
     estimate,
     planned_runs,
     planned_shears,
@@ -63,9 +67,25 @@ def test_calibration_shears_are_planned_counted_and_estimated(tmp_path) -> None:
     assert "calibration: 110 shear tests (45 done, 65 to run) at 120 s each" in line
     assert "about 65 min; in all about 120 min" in line
     line = estimate(SAMPLING, "dem", cores=2, calibration=CALIBRATION, n_soils=5)
-    assert "default for dem terrain" in line and "default for the default preset" in line
-    per = DEFAULT_SECONDS_PER_RUN["dem"] * 2180 + DEFAULT_SECONDS_PER_SHEAR["default"] * 110
+    assert "default for dem terrain" in line
+    assert "default for the default preset at dt_fraction 0.5" in line
+    per_shear = default_seconds_per_shear(CALIBRATION)
+    per = DEFAULT_SECONDS_PER_RUN["dem"] * 2180 + per_shear * 110
     assert f"in all about {per / 2 / 60:.0f} min" in line
+
+
+def test_default_shear_time_scales_with_the_dem_step() -> None:
+    from gspknn.dem import SolverSettings
+
+    assert SolverSettings().dt_fraction == SOLVER_DT_FRACTION
+    seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR["default"]
+    at = {}
+    for frac in (0.25, 0.5, 1.0):
+        cal = {"shear": {"preset": "default", "overrides": {"solver": {"dt_fraction": frac}}}}
+        at[frac] = default_seconds_per_shear(cal)
+    assert at[measured_at] == seconds
+    assert at[0.25] == pytest.approx(2.0 * at[0.5]) and at[0.5] == pytest.approx(2.0 * at[1.0])
+    assert default_seconds_per_shear({"shear": {"preset": "default"}}) == at[SOLVER_DT_FRACTION]
 
 
 def test_records_done_counts_the_sampled_terrains_only(tmp_path) -> None:
