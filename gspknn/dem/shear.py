@@ -63,11 +63,13 @@ wall s (three pressures)      105            68             52-55          46-49
 (c kPa, phi deg.) At I = 0.03 the same first set gives 28.4 kPa, 52.9 deg: the grains are
 rate-strengthening well above these rates.
 
-The DEM step (``solver.dt_fraction`` of the critical step, 0.5 by default) is not shown
-converged: over 7-10 seeds of the set (0.5, 0.1, 20 kPa) the step 1.0 gives the default's
-(c, phi) within the packings' scatter (6.6 +- 1.1 kPa, 42.1 +- 1.5 deg against 7.3 +- 2.3,
-42.3 +- 1.6), but 0.25 gives 5.7 +- 1.1 kPa and 44.3 +- 1.1 deg (``bench_shear.py
---dt-fraction``; README, "The time step").
+The DEM step (``solver.dt_fraction`` of the critical step, 0.5 by default): over 5-10 seeds of
+the set (0.5, 0.1, 20 kPa) the steps 0.125, 0.5 and 1.0 give the same (c, phi) within the
+packings' scatter (7.4 +- 0.9 kPa, 42.0 +- 2.2 deg; 7.3 +- 2.3, 42.3 +- 1.6; 6.6 +- 1.1,
+42.1 +- 1.5), 0.25 gives 5.7 +- 1.1 kPa and 44.3 +- 1.1 deg, and that shift follows the step
+of the deposition, not of the shear phase (``bench_shear.py --dt-fraction``,
+``--prep-dt-fraction``). Over the calibration's 80 sets the step 1.0 raises phi by 1.6 deg
+on those of 25-32 deg, so the default stays 0.5 (README, "The time step").
 """
 
 from __future__ import annotations
