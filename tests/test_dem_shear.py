@@ -76,6 +76,22 @@ def test_shear_curve_is_complete_and_quasi_static(rig: ShearRig) -> None:
     assert {"displacement_m", "shear_stress_pa", "normal_stress_pa"} <= set(frame.columns)
 
 
+def test_shear_phase_step_keeps_the_deposit_and_the_strength(rig: ShearRig) -> None:
+    with pytest.raises(ValueError, match="shear_dt_fraction"):
+        ShearSettings.quick(shear_dt_fraction=0.0)
+    coarse = ShearRig(BASE, ShearSettings.quick(shear_dt_fraction=1.0), seed=3, device="cpu")
+    # the same deposit (the solver's step), then consolidation and shear at twice the step
+    np.testing.assert_array_equal(
+        coarse.snapshot.arrays["x"].numpy(), rig.snapshot.arrays["x"].numpy()
+    )
+    assert coarse.solver.dt == pytest.approx(2.0 * rig.solver.dt)
+    a, b = rig.run(50.0e3), coarse.run(50.0e3)
+    assert b.dt_s == pytest.approx(2.0 * a.dt_s)
+    # the shear phase is converged in the step (README, "The time step"): same peak within 10 %
+    assert b.tau_peak_pa == pytest.approx(a.tau_peak_pa, rel=0.1)
+    assert b.packing_fraction == pytest.approx(a.packing_fraction, abs=0.01)
+
+
 def test_friction_angle_grows_with_mu(rig: ShearRig) -> None:
     _, phi_low = fit(rig, BASE.replace(mu=0.05))
     _, phi_high = fit(rig, BASE.replace(mu=0.8))

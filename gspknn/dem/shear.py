@@ -69,7 +69,9 @@ packings' scatter (7.4 +- 0.9 kPa, 42.0 +- 2.2 deg; 7.3 +- 2.3, 42.3 +- 1.6; 6.6
 42.1 +- 1.5), 0.25 gives 5.7 +- 1.1 kPa and 44.3 +- 1.1 deg, and that shift follows the step
 of the deposition, not of the shear phase (``bench_shear.py --dt-fraction``,
 ``--prep-dt-fraction``). Over the calibration's 80 sets the step 1.0 raises phi by 1.6 deg
-on those of 25-32 deg, so the default stays 0.5 (README, "The time step").
+on those of 25-32 deg, so the default stays 0.5 (README, "The time step"). With the deposit
+at 0.5, shearing at 1.0 (``shear_dt_fraction``) gives the 0.5 run's strength on the same
+packing within a few tenths of a degree, in about 0.6 of the time.
 """
 
 from __future__ import annotations
@@ -112,6 +114,9 @@ class ShearSettings:
     prep_friction: float | None = 0.1  # mu while depositing (mu_r = 0); None: the set's own
     settle_max_time: float = 2.0  # s
     settle_rms_speed: float = 0.01  # m/s
+    # DEM step of consolidation and shear, as a fraction of the critical step; None: the
+    # solver's (dt_fraction) throughout. The deposit keeps the solver's step (module docstring)
+    shear_dt_fraction: float | None = None
     load_ramp_time: float = 0.05  # s
     consolidation_min_time: float = 0.05  # s after the ramp
     consolidation_max_time: float = 0.6  # s after the ramp
@@ -128,6 +133,9 @@ class ShearSettings:
             raise ValueError("n_particles >= 1, n_records >= 3 and peak_window >= 1 required")
         if min(self.length, self.width) < 6.0 * self.radius:
             raise ValueError("the box must be at least three particle diameters wide")
+        f = self.shear_dt_fraction
+        if f is not None and not (math.isfinite(f) and 0.0 < f <= 1.0):
+            raise ValueError(f"shear_dt_fraction must lie in (0, 1], got {f}")
 
     @property
     def particle(self) -> ParticleSpec:
@@ -334,6 +342,8 @@ class ShearRig:
             self.solver, s.settle_max_time, min_time=fall, rms_speed_tol=s.settle_rms_speed
         )
         self.settle_wall_time = time.perf_counter() - t0
+        if s.shear_dt_fraction is not None:
+            self.solver.set_time_step(s.shear_dt_fraction * self.solver.dt_crit)
         self.snapshot = self.solver.snapshot()
 
     def _weight_above(self, z: float) -> float:
