@@ -414,7 +414,7 @@ class DemTerrain:
         """One settled bed in the local frame x in [0, L], y in [0, W], surface at z = 0, and
         its depth (the floor at z = -depth)."""
         from gspknn.dem import DemSolver, ParticleSpec, SolverSettings
-        from gspknn.dem.packing import bed_height, lattice_particles, open_box, settle
+        from gspknn.dem.packing import bed_height, deposit, lattice_particles, open_box
 
         st = self.settings
         spec = ParticleSpec(st.radius, st.radius_spread, st.density)
@@ -429,7 +429,7 @@ class DemTerrain:
         box = open_box(st.patch_length, self.width, top, 0.05, mu=0.0)
         box[0].mu = None  # rough floor
         s = DemSolver(x, r, st.density, prep, box, settings, st.device)
-        settle(s, max_time=st.settle_time, min_time=math.sqrt(2.0 * top / _G), rms_speed_tol=0.01)
+        deposit(s, top, st.settle_time, rms_speed_tol=0.01)
         x = s.positions()
         h = bed_height(x, r)
         x[:, 2] -= h

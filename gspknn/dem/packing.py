@@ -138,3 +138,11 @@ def settle(
         if math.sqrt(float((v * v).sum(1).mean())) < rms_speed_tol:
             break
     return solver.time - t0
+
+
+def deposit(solver: DemSolver, top: float, max_time: float, rms_speed_tol: float) -> float:
+    """Settle grains generated up to height ``top`` (m) under the solver's gravity: for at
+    least the free-fall time from ``top``, then until ``settle``'s rms speed test passes or
+    ``max_time`` has passed; returns the simulated time spent (s)."""
+    g = max(-float(solver.settings.gravity[2]), 1e-3)
+    return settle(solver, max_time, min_time=math.sqrt(2.0 * top / g), rms_speed_tol=rms_speed_tol)

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from .packing import bed_height, lattice_particles, open_box, settle
+from .packing import bed_height, deposit, lattice_particles, open_box
 from .params import MicroParams, ParticleSpec
 from .solver import Body, DemSolver, SolverSettings, resolve_device
 
@@ -145,7 +145,9 @@ class PlateResult:
     pressure_pa: np.ndarray  # mean F_z / b^2 over each record
     support_force_n: np.ndarray  # the box's (bottom and walls) mean z reaction over each record
     surface_m: float  # the bed's free surface (bed_height)
-    first_contact_m: float  # underside height at the start, just above the highest grain under it
+    first_contact_m: float  # top of the highest grain under the plate (its underside starts
+    # 0.05 r above it)
+    unit_weight_n_m3: float  # the bed's bulk unit weight: the grains' weight / (L W surface)
     n_particles: int
     dt_s: float
     steps: int
@@ -319,10 +321,7 @@ class PlateRig:
         prep = micro.replace(mu=s.prep_friction, mu_r=0.0, cohesion=0.0)
         t0 = time.perf_counter()
         self.solver = DemSolver(x, r, spec.density, prep, bodies, s.solver, device)
-        fall = math.sqrt(2.0 * top / max(-float(s.solver.gravity[2]), 1e-3))
-        self.settle_time = settle(
-            self.solver, s.settle_max_time, min_time=fall, rms_speed_tol=s.settle_rms_speed
-        )
+        self.settle_time = deposit(self.solver, top, s.settle_max_time, s.settle_rms_speed)
         self.settle_wall_time = time.perf_counter() - t0
         self.snapshot = self.solver.snapshot()
 
@@ -346,6 +345,7 @@ class PlateRig:
         contact = float((x[under, 2] + rad[under]).max()) if under.any() else surface
         z0 = contact + 0.05 * s.radius  # underside, just clear of the highest grain under it
         t = self.thickness
+        g = -float(s.solver.gravity[2])
         sv.set_body_pose(
             self.plate, position=(cx, cy, z0 + 0.5 * t), size=(0.5 * b, 0.5 * b, 0.5 * t)
         )
@@ -372,6 +372,7 @@ class PlateRig:
             support_force_n=np.asarray(f_box),
             surface_m=surface,
             first_contact_m=contact,
+            unit_weight_n_m3=float(sv.masses.sum()) * g / (s.length * s.width * surface),
             n_particles=sv.n,
             dt_s=sv.dt,
             steps=n_steps,
@@ -385,6 +386,7 @@ class PlateCampaign:
 
     fit: BekkerFit
     results: list[PlateResult]
+    settle_time_s: float  # simulated
     settle_wall_time_s: float
 
 
@@ -401,4 +403,4 @@ def plate_sinkage_campaign(
     results = [rig.run(b) for b in s.plate_widths]
     curves = [(r.plate_width_m, r.sinkage_m, r.pressure_pa) for r in results]
     fit = bekker_fit(curves, z_min=s.fit_from * s.max_sinkage)
-    return PlateCampaign(fit, results, rig.settle_wall_time)
+    return PlateCampaign(fit, results, rig.settle_time, rig.settle_wall_time)

@@ -83,7 +83,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .packing import bed_height, lattice_particles, packing_fraction, settle
+from .packing import bed_height, deposit, lattice_particles, packing_fraction
 from .params import MicroParams, ParticleSpec
 from .solver import Body, DemSolver, SolverSettings, resolve_device
 
@@ -337,10 +337,7 @@ class ShearRig:
         if s.prep_friction is not None:
             prep = prep.replace(mu=s.prep_friction, mu_r=0.0)
         self.solver = DemSolver(x, r, spec.density, prep, self.box.bodies, s.solver, device)
-        fall = math.sqrt(2.0 * top / max(-float(s.solver.gravity[2]), 1e-3))
-        self.settle_time = settle(
-            self.solver, s.settle_max_time, min_time=fall, rms_speed_tol=s.settle_rms_speed
-        )
+        self.settle_time = deposit(self.solver, top, s.settle_max_time, s.settle_rms_speed)
         self.settle_wall_time = time.perf_counter() - t0
         if s.shear_dt_fraction is not None:
             self.solver.set_time_step(s.shear_dt_fraction * self.solver.dt_crit)
