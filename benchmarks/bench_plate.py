@@ -32,7 +32,11 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from gspknn.dem import MicroParams  # noqa: E402
-from gspknn.dem.plate import PlateRig, PlateSettings, bearing_capacity, bekker_fit  # noqa: E402
+from gspknn.dem.plate import (  # noqa: E402
+    PlateSettings,
+    bearing_capacity,
+    plate_sinkage_campaign,
+)
 from gspknn.dem.solver import resolve_device  # noqa: E402
 
 MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=2.0e4)
@@ -81,50 +85,50 @@ def main(argv: list[str] | None = None) -> int:
             f"k'phi {soil.reece_kphi:.1f}, c {soil.cohesion / 1e3:.2f} kPa"
         )
     t0 = time.perf_counter()
-    rig = PlateRig(micro, s, seed=args.seed, device=device)
+    camp = plate_sinkage_campaign(micro, s, seed=args.seed, device=device)
+    wall = time.perf_counter() - t0
     print(
-        f"bed: {rig.solver.n} grains, settled in {rig.settle_time:.2f} simulated s, "
-        f"{rig.settle_wall_time:.1f} wall s; speed {s.speed} m/s, z_max {s.max_sinkage} m"
+        f"bed: {camp.results[0].n_particles} grains, settled in {camp.settle_time_s:.2f} "
+        f"simulated s, {camp.settle_wall_time_s:.1f} wall s; speed {s.speed} m/s, "
+        f"z_max {s.max_sinkage} m"
     )
-    g = -float(s.solver.gravity[2])
     print(
         "width_m  p_deep_kpa  reece_kpa  ratio   vesic_kpa  ratio   p(z_max/2)  steps   wall_s"
         "  particle_steps_s"
     )
-    results, rows = [], []
-    for b in s.plate_widths:
-        res = rig.run(b)
-        results.append(res)
+    rows = []
+    for res in camp.results:
+        b = res.plate_width_m
         z_max = float(res.sinkage_m[-1])
         deep = res.sinkage_m >= 0.5 * z_max
-        p_dem = float(res.pressure_pa[deep].mean())
+        p_dem = res.mean_pressure(0.5 * z_max, z_max)
         if soil is not None:
             p_law = float((soil.k(b) * res.sinkage_m[deep] ** soil.n).mean())
-            gamma = float(rig.solver.masses.sum()) * g / (s.length * s.width * res.surface_m)
             q_ult = bearing_capacity(
-                soil.cohesion, soil.phi_deg, b, b, gamma, float(res.sinkage_m[deep].mean())
+                soil.cohesion,
+                soil.phi_deg,
+                b,
+                b,
+                res.unit_weight_n_m3,
+                float(res.sinkage_m[deep].mean()),
             )
             law = f"{p_law / 1e3:9.1f}  {p_dem / p_law:6.3f}"
             law += f"  {q_ult / 1e3:9.1f}  {p_dem / q_ult:6.3f}"
         else:
             law = f"{'-':>9}  {'-':>6}  {'-':>9}  {'-':>6}"
-        rate = res.n_particles * res.steps * rig.solver.substeps / res.wall_time_s
+        rate = res.n_particles * res.steps * s.solver.substeps / res.wall_time_s
         print(
             f"{b:7.3f}  {p_dem / 1e3:10.1f}  {law}  {res.pressure_at(0.5 * z_max) / 1e3:10.1f}"
-            f"  {res.steps:6d}  {res.wall_time_s:7.1f}  {rate:.2e}",
-            flush=True,
+            f"  {res.steps:6d}  {res.wall_time_s:7.1f}  {rate:.2e}"
         )
         for z, pr, fb in zip(res.sinkage_m, res.pressure_pa, res.support_force_n, strict=True):
             rows.append((b, z, pr, fb))
-    fit = bekker_fit(
-        [(r.plate_width_m, r.sinkage_m, r.pressure_pa) for r in results],
-        z_min=s.fit_from * s.max_sinkage,
-    )
+    fit = camp.fit
     print(
         f"Bekker fit over z >= {s.fit_from * s.max_sinkage:.3f} m: n {fit.n:.3f}, "
         f"kc {fit.kc:.4g} N/m^(n+1), kphi {fit.kphi:.4g} N/m^(n+2), R^2 {fit.r2:.3f}"
     )
-    print(f"campaign wall {time.perf_counter() - t0:.1f} s")
+    print(f"campaign wall {wall:.1f} s")
     if args.curves is not None:
         tmp = args.curves.with_suffix(args.curves.suffix + ".tmp")
         np.savetxt(

@@ -13,9 +13,9 @@ confinement rather than the calibration's.
 ``--dt-fraction`` repeats it at each DEM time step, as a fraction of the critical step
 (``gspknn.dem.solver``; the default 0.5): a time-step convergence check of the strength. With
 ``--prep-dt-fraction F`` the sample is settled at F and consolidated and sheared at each
-``--dt-fraction`` (``DemSolver.set_time_step``), which separates the deposited packing's part
-from the shear phase's. The table's solid fraction is the sample's after consolidation at the
-largest pressure.
+``--dt-fraction`` (``ShearSettings.shear_dt_fraction``), which separates the deposited
+packing's part from the shear phase's. The table's solid fraction is the sample's after
+consolidation at the largest pressure.
 
 ``--radius`` shears finer (or coarser) grains in the same box (the grain count scaled by the
 cube of the size ratio, as ``config/hifi.yaml`` does); with ``--similar`` the micro-parameters
@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import warp as wp  # noqa: E402
 
 from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
-from gspknn.dem.shear import ShearRig, ShearSettings, mohr_coulomb_fit  # noqa: E402
+from gspknn.dem.shear import ShearSettings, shear_campaign  # noqa: E402
 from gspknn.dem.solver import resolve_device  # noqa: E402
 
 MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=2.0e4)
@@ -112,22 +112,16 @@ def main(argv: list[str] | None = None) -> int:
             inertial_number=inertial,
             solver=dataclasses.replace(base.solver, dt_fraction=frac),
         )
-        if args.prep_dt_fraction is not None:
+        if args.prep_dt_fraction is not None:  # deposit at one step, shear at the other
             prep = dataclasses.replace(s.solver, dt_fraction=args.prep_dt_fraction)
-            s = dataclasses.replace(s, solver=prep)
+            s = dataclasses.replace(s, solver=prep, shear_dt_fraction=frac)
         t0 = time.perf_counter()
-        rig = ShearRig(micro, s, seed=args.seed, device=device)
-        if args.prep_dt_fraction is not None:
-            rig.solver.set_time_step(frac * rig.solver.dt_crit)
-        results = [rig.run(v) for v in pressures]
-        c, phi, r2 = mohr_coulomb_fit(
-            [r.sigma_at_peak_pa for r in results], [r.tau_peak_pa for r in results]
-        )
+        c, phi, r2, results = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
         wall = time.perf_counter() - t0
         per = [r.wall_time_s for r in results]
         print(
             f"{k:5.2f}  {inertial:11.3g}  {frac:7.3g}  {results[0].n_particles:11d}"
-            f"  {c / 1e3:6.2f}  {phi:7.2f}  {r2:.4f}  {wall:6.1f}"
+            f"  {c:6.2f}  {phi:7.2f}  {r2:.4f}  {wall:6.1f}"
             f"  {results[0].dt_s:.2e}  {results[-1].packing_fraction:14.4f}"
             f"  {' '.join(f'{t:.1f}' for t in per)}",
             flush=True,

@@ -123,6 +123,8 @@ def test_plate_reaches_the_sinkage_and_the_bed_carries_it(rig: PlateRig, curves:
         total = res.support_force_n + plate_force
         deep = res.sinkage_m > 0.5 * s.max_sinkage
         np.testing.assert_allclose(total[deep].mean(), -weight, rtol=0.05)
+        # the bed's bulk unit weight: solid fraction ~0.6 (over the top-2 % surface) of rho g
+        assert 0.5 < res.unit_weight_n_m3 / (s.density * g) < 0.65
 
 
 def test_bearing_pressure_grows_with_sinkage_and_with_friction(curves: dict) -> None:
