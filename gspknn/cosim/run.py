@@ -221,6 +221,7 @@ def simulate(
     fext = zero_forces(model)
     com = np.asarray(p.chassis_com)
     wheels = vm.wheels
+    wrench_w = np.empty((len(wheels), 2, 3))  # force and torque on each wheel, terrain frame
     iq_s, iv_s, iv_w = vm.iq_susp, vm.iv_susp, vm.iv_wheel
     chassis = vm.chassis
     drag_k = 0.5 * p.air_density * p.drag_coefficient * p.frontal_area
@@ -270,10 +271,10 @@ def simulate(
             fext[chassis] = pin.Force(
                 np.array([-d, 0.0, 0.0]), np.array([0.0, -d * com[2], d * com[1]])
             )
-            f_loc = np.einsum("nji,nj->ni", rot, wrench.force)  # R_i^T F_i
-            m_loc = np.einsum("nji,nj->ni", rot, wrench.torque)
+            wrench_w[:, 0], wrench_w[:, 1] = wrench.force, wrench.torque
+            local = np.matmul(wrench_w, rot).reshape(-1, 6)  # rows (R_i^T F_i, R_i^T M_i)
             for k, j in enumerate(wheels):
-                fext[j] = pin.Force(f_loc[k], m_loc[k])
+                fext[j] = pin.Force(local[k])
             q, v, _ = step_dynamics(vm, data, q, v, tau, fext, dt)
             try:
                 terrain.step(dt)

@@ -432,29 +432,31 @@ def wong_reece(
     W  = r b int(sigma cos + tau sin),  DP = r b int(tau cos - sigma sin),  T = r^2 b int(tau),
     Rc = r b int(sigma sin) (compaction resistance), k = k(b) of the soil's law.
     Gauss-Legendre with ``nodes`` points per region; every angle is theta_1 times a fraction
-    linear in q = theta_m/theta_1 (``_wong_reece_nodes``), which keeps the call cheap.
+    linear in q = theta_m/theta_1 (``_wong_reece_nodes``), and cos theta_1 = 1 - z/r, which keeps
+    the call cheap (it runs at every vehicle step).
     Returns W (N), DP (N, on the wheel, forward), T (N m, resisting the spin), Rc, theta_1.
     """
     z = np.minimum(np.maximum(np.asarray(sinkage, float), 0.0), radius).reshape(-1)
     s = np.asarray(slip, float) + np.zeros_like(z)
-    a_th, b_th, a_eq, b_eq, a_w, b_w = _wong_reece_nodes(nodes, rebound)
-    t1 = np.arccos(1.0 - z / radius)
-    q = np.minimum(np.maximum(c1 + c2 * s, 0.0), 1.0)[:, None]
-    t1c = t1[:, None]
-    th = t1c * (q * a_th + b_th)  # node angles, front region then rear region
-    th_eq = t1c * (q * a_eq + b_eq)  # equivalent front angle of each node (sigma)
-    wt = t1c * (q * a_w + b_w)  # quadrature weights
-    c, sn = np.cos(th), np.sin(th)
-    ct1, st1 = np.cos(t1c), np.sin(t1c)
-    sigma = (soil.k(width) * radius**soil.n) * np.maximum(np.cos(th_eq) - ct1, 0.0) ** soil.n
-    j = radius * ((t1c - th) - (1.0 - s[:, None]) * (st1 - sn))
+    fa, fb = _wong_reece_nodes(nodes, rebound)
+    ct1 = 1.0 - z / radius  # cos theta_1
+    t1 = np.arccos(ct1)
+    st1 = np.sqrt(1.0 - ct1 * ct1)  # sin theta_1 (theta_1 in [0, pi/2])
+    q = np.minimum(np.maximum(c1 + c2 * s, 0.0), 1.0)
+    # (n, 3, 2 nodes): node angle, its equivalent front angle and its weight, each theta_1 (a q + b)
+    ang = t1[:, None, None] * (q[:, None, None] * fa + fb)
+    th, wt = ang[:, 0], ang[:, 2]
+    cs = np.cos(ang[:, :2])
+    c, sn = cs[:, 0], np.sin(th)
+    sigma = (soil.k(width) * radius**soil.n) * np.maximum(cs[:, 1] - ct1[:, None], 0.0) ** soil.n
+    j = radius * ((t1[:, None] - th) - (1.0 - s)[:, None] * (st1[:, None] - sn))
     tau_max = soil.cohesion + sigma * math.tan(math.radians(soil.phi_deg))
-    tau = tau_max * (1.0 - np.exp(-np.abs(j) / soil.shear_modulus)) * np.sign(j)
+    tau = tau_max * np.copysign(-np.expm1(np.abs(j) * (-1.0 / soil.shear_modulus)), j)
     rb = radius * width
     sw, tw = sigma * wt, tau * wt
     ssn = (sw * sn).sum(1)
     return {
-        "W": rb * ((sw * c).sum(1) + (tw * sn).sum(1)),
+        "W": rb * (sw * c + tw * sn).sum(1),
         "DP": rb * ((tw * c).sum(1) - ssn),
         "T": radius * rb * tw.sum(1),
         "Rc": rb * ssn,
@@ -463,15 +465,15 @@ def wong_reece(
 
 
 @lru_cache(maxsize=8)
-def _wong_reece_nodes(nodes: int, rebound: float) -> tuple[np.ndarray, ...]:
+def _wong_reece_nodes(nodes: int, rebound: float) -> tuple[np.ndarray, np.ndarray]:
     """Node fractions for ``wong_reece``: with u = 1 - x/2 (x the Gauss-Legendre nodes on [0, 2])
     and theta_2 = -rebound theta_1, the front nodes theta_m + (theta_1 - theta_m) x/2 are
     theta_1 (q u + 1 - u), the rear nodes theta_2 + (theta_m - theta_2) x/2 are
     theta_1 (q (1 - u) - rebound u); a rear node's equivalent front angle
     theta_1 - (theta - theta_2)(theta_1 - theta_m)/(theta_m - theta_2) is theta_1 (q (1 - u) + u)
     (no division: a zero-length rear region is harmless), and the weights are
-    theta_1 (1 - q) w/2 (front), theta_1 (q + rebound) w/2 (rear). Returns the (a, b) of each
-    fraction a q + b for (angle, equivalent angle, weight)."""
+    theta_1 (1 - q) w/2 (front), theta_1 (q + rebound) w/2 (rear). Returns the (3, 2 nodes)
+    arrays a and b of the fractions a q + b, rows (angle, equivalent angle, weight)."""
     x, w = _gauss(nodes)
     u = 1.0 - 0.5 * x
     a_th = np.concatenate([u, 1.0 - u])
@@ -480,7 +482,7 @@ def _wong_reece_nodes(nodes: int, rebound: float) -> tuple[np.ndarray, ...]:
     b_eq = np.concatenate([1.0 - u, u])
     a_w = np.concatenate([-0.5 * w, 0.5 * w])
     b_w = np.concatenate([0.5 * w, rebound * 0.5 * w])
-    return a_th, b_th, a_eq, b_eq, a_w, b_w
+    return np.stack([a_th, a_eq, a_w]), np.stack([b_th, b_eq, b_w])
 
 
 @lru_cache(maxsize=8)

@@ -232,21 +232,25 @@ def wheel_states(
     v_i = R (v_0 + w_0 x r_i + dq_s,i e_z);  w_i = R (w_0 + dq_w,i e_y).
     Returns (position, rotation, velocity, angular velocity, chassis rotation).
     """
-    rc = quat_to_matrix(q[3], q[4], q[5], q[6])
+    rc = quat_to_matrix(*q[3:7].tolist())
     r = vm.corners.copy()
     r[:, 2] += q[vm.iq_susp]
-    pos = q[:3] + r @ rc.T
+    pos = r @ rc.T
+    pos += q[:3]
     th = q[vm.iq_wheel]
-    c, s = np.cos(th), np.sin(th)
-    ry = np.zeros((len(th), 3, 3))
-    ry[:, 0, 0], ry[:, 0, 2], ry[:, 1, 1], ry[:, 2, 0], ry[:, 2, 2] = c, s, 1.0, -s, c
-    rot = np.einsum("ij,njk->nik", rc, ry)
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    # R R_y(t): columns c R e_x - s R e_z, R e_y, s R e_x + c R e_z
+    rot = np.empty((len(th), 3, 3))
+    rot[:, :, 0] = c * rc[:, 0] - s * rc[:, 2]
+    rot[:, :, 1] = rc[:, 1]
+    rot[:, :, 2] = s * rc[:, 0] + c * rc[:, 2]
     w0 = v[3:6]
     lin = np.empty_like(r)
     lin[:, 0] = v[0] + w0[1] * r[:, 2] - w0[2] * r[:, 1]
     lin[:, 1] = v[1] + w0[2] * r[:, 0] - w0[0] * r[:, 2]
     lin[:, 2] = v[2] + w0[0] * r[:, 1] - w0[1] * r[:, 0] + v[vm.iv_susp]
-    ang = np.tile(w0, (len(th), 1))
+    ang = np.empty_like(r)
+    ang[:] = w0
     ang[:, 1] += v[vm.iv_wheel]
     return pos, rot, lin @ rc.T, ang @ rc.T, rc
 
