@@ -22,22 +22,46 @@ DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.4, "dem": 460.0}
 # co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3); quick: the quick
 # preset's (README, Performance).
 DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
+# The part of a test's time (at one step throughout) spent depositing its bed, at the solver's
+# step; the rest, consolidation and shear, runs at ``shear_dt_fraction`` where one is set. The
+# 80 sets deposited at 0.5 and sheared at 1.0 took 1.05 times the job time of the same sets at
+# 1.0 throughout (88.3 against 84.1 min; CPU time 0.996 times), which is 1 + the share
+# (README, "The calibration at dt_fraction 1.0"; 2026-12-17).
+DEPOSIT_SHARE = 0.05
 # SolverSettings' default dt_fraction (gspknn.dem.solver; not imported here, which would load
 # Warp when the workflow starts; tests/test_campaign.py checks that the two agree)
 SOLVER_DT_FRACTION = 0.5
 
 
-def shear_dt_fraction(calibration: dict[str, Any]) -> float:
-    """The DEM step (fraction of the critical step) of a ``calibration`` config's shear tests."""
+def solver_dt_fraction(calibration: dict[str, Any]) -> float:
+    """The DEM step (fraction of the critical step) of a ``calibration`` config's shear tests:
+    the solver's, at which the bed is deposited."""
     solver = calibration["shear"].get("overrides", {}).get("solver", {})
     return float(solver.get("dt_fraction", SOLVER_DT_FRACTION))
 
 
+def shear_phase_dt_fraction(calibration: dict[str, Any]) -> float:
+    """The step of the consolidation and shear phases: ``shear_dt_fraction`` where the config
+    sets one, else the solver's."""
+    f = calibration["shear"].get("overrides", {}).get("shear_dt_fraction")
+    return solver_dt_fraction(calibration) if f is None else float(f)
+
+
 def default_seconds_per_shear(calibration: dict[str, Any]) -> float:
     """Seconds per shear test of a ``calibration`` config when none has been timed: the
-    preset's measured time scaled to its DEM step."""
+    preset's measured time scaled to its steps, the deposit (``DEPOSIT_SHARE`` of the time at
+    the measured step) to the solver's, the rest to the shear phases'."""
     seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR[calibration["shear"]["preset"]]
-    return seconds * measured_at / shear_dt_fraction(calibration)
+    deposit = DEPOSIT_SHARE * measured_at / solver_dt_fraction(calibration)
+    shear = (1.0 - DEPOSIT_SHARE) * measured_at / shear_phase_dt_fraction(calibration)
+    return seconds * (deposit + shear)
+
+
+def _steps_label(calibration: dict[str, Any]) -> str:
+    dep, shear = solver_dt_fraction(calibration), shear_phase_dt_fraction(calibration)
+    if dep == shear:
+        return f"dt_fraction {dep:g}"
+    return f"dt_fraction {dep:g}, sheared at {shear:g}"
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:
@@ -153,7 +177,7 @@ def estimate(
     per_shear, src = _per_job(
         shear_timings,
         default_seconds_per_shear(calibration),
-        f"default for the {preset} preset at dt_fraction {shear_dt_fraction(calibration):g}",
+        f"default for the {preset} preset at {_steps_label(calibration)}",
         "shear jobs",
     )
     shear_seconds = shear_todo * per_shear / cores

@@ -7,6 +7,7 @@ import pytest
 from gspknn.campaign import (
     DEFAULT_SECONDS_PER_RUN,
     DEFAULT_SECONDS_PER_SHEAR,
+    DEPOSIT_SHARE,
     SOLVER_DT_FRACTION,
     default_seconds_per_shear,
     estimate,
@@ -86,6 +87,15 @@ def test_default_shear_time_scales_with_the_dem_step() -> None:
     assert at[measured_at] == seconds
     assert at[0.25] == pytest.approx(2.0 * at[0.5]) and at[0.5] == pytest.approx(2.0 * at[1.0])
     assert default_seconds_per_shear({"shear": {"preset": "default"}}) == at[SOLVER_DT_FRACTION]
+    # deposited at 0.5 and sheared at 1.0: between 1.0 and 0.5 throughout, the deposit's share
+    # of the time at 0.5 kept
+    split = {"preset": "default", "overrides": {"shear_dt_fraction": 1.0}}
+    t_split = default_seconds_per_shear({"shear": split})
+    assert at[1.0] < t_split < at[0.5]
+    assert t_split == pytest.approx(seconds * (DEPOSIT_SHARE + (1.0 - DEPOSIT_SHARE) / 2.0))
+    assert 0.0 < DEPOSIT_SHARE < 0.5
+    line = estimate(SAMPLING, "bekker", cores=2, calibration={**CALIBRATION, "shear": split})
+    assert "default for the default preset at dt_fraction 0.5, sheared at 1" in line
 
 
 def test_records_done_counts_the_sampled_terrains_only(tmp_path) -> None:
