@@ -60,6 +60,7 @@ calibration:
     preset: default              # 2500 grains in a 0.6 m box; `quick`: 500 grains, trends only
     overrides:                   # ShearSettings fields (gspknn.dem.shear)
       inertial_number: 4.0e-3    # quasi-static shear rate; 2e-3 gives the same c, phi, 1.5x slower
+      shear_dt_fraction: 1.0     # consolidate and shear at the full step (deposit at the solver's 0.5)
   svm: {n_iter: 40, cv: 5}
   refine_rounds: 1               # shear the SVM's picks for the Table I soils, correct them
   replicates: 3                  # shear campaigns per soil there and in the round trip (mean)

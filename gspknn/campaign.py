@@ -22,12 +22,13 @@ DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.4, "dem": 460.0}
 # co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3); quick: the quick
 # preset's (README, Performance).
 DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
-# The part of a test's time (at one step throughout) spent depositing its bed, at the solver's
-# step; the rest, consolidation and shear, runs at ``shear_dt_fraction`` where one is set. The
-# 80 sets deposited at 0.5 and sheared at 1.0 took 1.05 times the job time of the same sets at
-# 1.0 throughout (88.3 against 84.1 min; CPU time 0.996 times), which is 1 + the share
-# (README, "The calibration at dt_fraction 1.0"; 2026-12-17).
-DEPOSIT_SHARE = 0.05
+# The part of a test's job time (at one step throughout) that scales with the solver's step,
+# the bed's deposit (and the few seconds of process start and bed generation, which do not
+# scale); the rest, consolidation and shear, runs at ``shear_dt_fraction`` where one is set.
+# Sets 3 and 50 deposited at 0.5 and sheared at 1.0 took 61.7 and 54.9 s against 90.6 and
+# 82.1 s at 0.5 throughout (two jobs at a time, this machine otherwise idle, 2026-12-18):
+# 0.67 = share + (1 - share) / 2. (cProfile of set 3: 28 s of deposit, 3 s of imports.)
+DEPOSIT_SHARE = 0.33
 # SolverSettings' default dt_fraction (gspknn.dem.solver; not imported here, which would load
 # Warp when the workflow starts; tests/test_campaign.py checks that the two agree)
 SOLVER_DT_FRACTION = 0.5
