@@ -24,7 +24,11 @@ evaluation:
 calibration:
   n_sets: 6
   n_train: 4
-  shear: {preset: quick, overrides: {radius: 0.04, length: 0.6, width: 0.6, inertial_number: 5.0e-3}}
+  # shear_dt_fraction null: the solver's step throughout; at config.yaml's full step for the
+  # shear phases the quick box's coarse grains blew up on one round-trip pick (2026-12-18)
+  shear:
+    preset: quick
+    overrides: {radius: 0.04, length: 0.6, width: 0.6, inertial_number: 5.0e-3, shear_dt_fraction: null}
   svm: {n_iter: 4, cv: 2}
   refine_rounds: 1
   replicates: 1
