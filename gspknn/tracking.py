@@ -7,17 +7,23 @@ Stages call :func:`tracked_run` around their work::
         run.log_metrics({"R": 0.97})
         run.log_artifact("results/models/pknn.skops")
 
-With tracking disabled the same calls do nothing, so stages never branch on it. Snakemake
-rules that log declare ``resources: mlflow=1`` and the profile caps that resource at one, so
-writes to the SQLite file are serialised.
+With tracking disabled the same calls do nothing, so stages never branch on it.
+
+SQLite takes one writer at a time, and two MLflow clients writing at once fail with "database
+is locked" or race to create the experiment. Every call on a SQLite store therefore holds an
+advisory lock (``fcntl.flock``) on ``<store>.lock`` beside the database, for the length of that
+call only: jobs that log run side by side and queue only for their writes, which last
+milliseconds, instead of the whole job.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import logging
 import subprocess
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -53,34 +59,84 @@ def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
     return out
 
 
-class TrackedRun:
-    """A handle on one MLflow run (or a no-op when tracking is off)."""
+def _sqlite_path(uri: str) -> Path | None:
+    return Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
 
-    def __init__(self, client: Any | None, run_id: str | None):
-        self._client, self.run_id = client, run_id
+
+@contextlib.contextmanager
+def store_lock(uri: str) -> Iterator[None]:
+    """Hold the store's write lock (an exclusive ``flock`` on ``<db>.lock``); not reentrant.
+
+    A no-op for stores other than SQLite files (a tracking server serialises its own writes).
+    The lock is released by the kernel if the holder dies, so a killed job never wedges others.
+    """
+    db = _sqlite_path(uri)
+    if db is None:
+        yield
+        return
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+class TrackedRun:
+    """A handle on one MLflow run (or a no-op when tracking is off).
+
+    Each method is one write to the store, made under the store's lock.
+    """
+
+    def __init__(
+        self,
+        client: Any | None,
+        run_id: str | None,
+        lock: Callable[[], contextlib.AbstractContextManager[None]] = contextlib.nullcontext,
+    ):
+        self._client, self.run_id, self._lock = client, run_id, lock
 
     @property
     def active(self) -> bool:
         return self._client is not None
 
+    def _log_batch(self, **entities: Any) -> None:
+        # one transaction per call; MLflow caps a batch at 100 params and 1000 metrics
+        from mlflow.entities import Metric, Param, RunTag
+
+        params = [Param(k, v) for k, v in entities.get("params", {}).items()]
+        metrics = [Metric(k, v, ts, step) for k, v, ts, step in entities.get("metrics", [])]
+        tags = [RunTag(k, v) for k, v in entities.get("tags", {}).items()]
+        for i in range(0, max(len(params), len(metrics), len(tags), 1), 100):
+            self._client.log_batch(
+                self.run_id,
+                metrics=metrics[i : i + 100],
+                params=params[i : i + 100],
+                tags=tags[i : i + 100],
+            )
+
     def log_params(self, params: Mapping[str, Any]) -> None:
         if self.active:
-            for key, value in _flatten(params).items():
-                self._client.log_param(self.run_id, key, value)
+            with self._lock():
+                self._log_batch(params=_flatten(params))
 
     def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
         if self.active:
-            for key, value in metrics.items():
-                self._client.log_metric(self.run_id, key, float(value), step=step or 0)
+            ts = int(time.time() * 1000)
+            rows = [(k, float(v), ts, step or 0) for k, v in metrics.items()]
+            with self._lock():
+                self._log_batch(metrics=rows)
 
     def log_artifact(self, path: str | Path) -> None:
         if self.active:
-            self._client.log_artifact(self.run_id, str(path))
+            with self._lock():
+                self._client.log_artifact(self.run_id, str(path))
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
         if self.active:
-            for key, value in tags.items():
-                self._client.set_tag(self.run_id, key, value)
+            with self._lock():
+                self._log_batch(tags=dict(tags))
 
 
 @contextlib.contextmanager
@@ -103,26 +159,30 @@ def tracked_run(
     from mlflow.tracking import MlflowClient
 
     uri = tracking["uri"]
-    if uri.startswith("sqlite:///"):
-        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    db = _sqlite_path(uri)
     logging.getLogger("alembic").setLevel(logging.WARNING)
-    client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name(tracking["experiment"])
-    if exp is None:
-        artifacts = Path(uri.removeprefix("sqlite:///")).parent / "mlartifacts"
-        exp_id = client.create_experiment(
-            tracking["experiment"], artifact_location=artifacts.resolve().as_uri()
-        )
-    else:
-        exp_id = exp.experiment_id
     all_tags = {"mlflow.runName": run_name, **(tags or {})}
     commit = git_commit()
     if commit:
         all_tags["mlflow.source.git.commit"] = commit
     if dataset_id:
         all_tags["gspknn.dataset_id"] = dataset_id
-    run = client.create_run(exp_id, run_name=run_name, tags=all_tags)
-    handle = TrackedRun(client, run.info.run_id)
+
+    def lock() -> contextlib.AbstractContextManager[None]:
+        return store_lock(uri)
+
+    # the client's first call creates or migrates the schema: under the lock, like every write
+    with lock():
+        client = MlflowClient(tracking_uri=uri)
+        exp = client.get_experiment_by_name(tracking["experiment"])
+        if exp is None:
+            # beside the SQLite file; a tracking server picks its own artifact store
+            artifacts = (db.parent / "mlartifacts").resolve().as_uri() if db else None
+            exp_id = client.create_experiment(tracking["experiment"], artifact_location=artifacts)
+        else:
+            exp_id = exp.experiment_id
+        run = client.create_run(exp_id, run_name=run_name, tags=all_tags)
+    handle = TrackedRun(client, run.info.run_id, lock)
     handle.log_params(params or {})
     log.info("MLflow run %s (%s) in %s", run_name, run.info.run_id, uri)
     status = "FAILED"
@@ -130,4 +190,5 @@ def tracked_run(
         yield handle
         status = "FINISHED"
     finally:
-        client.set_terminated(run.info.run_id, status=status)
+        with lock():
+            client.set_terminated(run.info.run_id, status=status)

@@ -16,7 +16,6 @@ rule fig6_experiment:
         "../../envs/gspknn.yaml"
     threads: 1
     resources:
-        mlflow=1,
         mem_mb=3000,
     params:
         evaluation=cfg_json_many("evaluation", "models"),
@@ -44,7 +43,6 @@ rule table_experiment:
         "../../envs/gspknn.yaml"
     threads: 1
     resources:
-        mlflow=1,
         mem_mb=3000,
     params:
         datasets=lambda w: _dataset_args(experiment_designs(w.kind)),
@@ -75,7 +73,6 @@ rule mobility_map:
         "../../envs/gspknn.yaml"
     threads: 1
     resources:
-        mlflow=1,
         mem_mb=3000,
     params:
         design=ROLES["main"],

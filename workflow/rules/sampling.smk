@@ -15,7 +15,6 @@ checkpoint sample:
     conda:
         "../../envs/gspknn.yaml"
     resources:
-        mlflow=1,
     params:
         sampling=cfg_json("sampling"),
         simulator=simulator_json(),

@@ -10,8 +10,5 @@ latency-wait: 10
 # is what the ILP would optimise; 2000 one-line jobs took 201 s under it and 41 s under greedy
 # (-j2, this 2-core machine, 2026-12-17).
 scheduler: greedy
-# MLflow's SQLite store takes one writer at a time: rules that log declare mlflow=1.
-resources:
-  - mlflow=1
 default-resources:
   - mem_mb=2000

@@ -9,9 +9,6 @@ cores: 100
 latency-wait: 60
 printshellcmds: true
 rerun-incomplete: true
-# MLflow's SQLite store takes one writer at a time.
-resources:
-  - mlflow=1
 default-resources:
   - mem_mb=2000
   - runtime=30
