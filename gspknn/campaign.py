@@ -29,6 +29,16 @@ DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
 # 82.1 s at 0.5 throughout (two jobs at a time, this machine otherwise idle, 2026-12-18):
 # 0.67 = share + (1 - share) / 2. (cProfile of set 3: 28 s of deposit, 3 s of imports.)
 DEPOSIT_SHARE = 0.33
+# Seconds per experiment job of section V when none has been timed: the default config's jobs
+# run two at a time on the 2-core machine (2026-12-18; Fig. 6 took 80/122/173 s at 220/440/660
+# terrains, their mean here). Keys are the first word of the labels of ``experiments_to_run``.
+DEFAULT_SECONDS_PER_EXPERIMENT = {
+    "fig6": 125.0,
+    "table3": 321.0,
+    "table4": 473.0,
+    "table5": 24.0,
+    "map": 25.0,
+}
 # SolverSettings' default dt_fraction (gspknn.dem.solver; not imported here, which would load
 # Warp when the workflow starts; tests/test_campaign.py checks that the two agree)
 SOLVER_DT_FRACTION = 0.5
@@ -131,6 +141,52 @@ def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
     return out
 
 
+def experiments_to_run(results: Path, fig6_designs: Iterable[str]) -> dict[str, float | None]:
+    """The experiment jobs whose output is not under ``results`` yet: label -> the wall seconds
+    of its last timed run (Snakemake's benchmark TSV), None if never timed."""
+    bench = results / "benchmarks"
+    jobs = {
+        f"fig6 {d}": (
+            results / "experiments" / "fig6" / f"{d}.parquet",
+            bench / "fig6_experiment" / f"{d}.tsv",
+        )
+        for d in fig6_designs
+    }
+    for kind in ("table3", "table4", "table5"):
+        jobs[kind] = (
+            results / "experiments" / f"{kind}.parquet",
+            bench / "table_experiment" / f"{kind}.tsv",
+        )
+    jobs["map"] = (results / "map" / "predictions.parquet", bench / "mobility_map.tsv")
+    out: dict[str, float | None] = {}
+    for label, (output, tsv) in jobs.items():
+        if not output.is_file():
+            timed = timed_seconds([tsv])
+            out[label] = timed[-1] if timed else None
+    return out
+
+
+def _experiments(experiments: dict[str, float | None], cores: int) -> tuple[float, str]:
+    """Wall seconds and a phrase for the experiment jobs still to run: they follow the
+    co-simulations, so their time is the larger of their work over the cores and the longest."""
+    seconds = {
+        label: DEFAULT_SECONDS_PER_EXPERIMENT[label.split()[0]] if t is None else t
+        for label, t in experiments.items()
+    }
+    n_timed = sum(t is not None for t in experiments.values())
+    work, longest = sum(seconds.values()), max(seconds.values(), default=0.0)
+    wall = max(longest, work / cores)
+    source = (
+        "as timed before"
+        if n_timed == len(seconds)
+        else f"{n_timed} as timed before, the rest at the default config's times"
+    )
+    return wall, (
+        f"experiments: {len(seconds)} to run ({source}), {work / 60:.0f} min of work, "
+        f"the longest {longest / 60:.0f} min: about {wall / 60:.0f} min"
+    )
+
+
 def _per_job(
     timings: list[float] | None, default: float, default_source: str, what: str
 ) -> tuple[float, str]:
@@ -152,9 +208,11 @@ def estimate(
     n_soils: int = 5,
     shears_done: int = 0,
     shear_timings: list[float] | None = None,
+    experiments: dict[str, float | None] | None = None,
 ) -> str:
     """Runs to do, seconds per run (measured or default) and a wall-time estimate; with
-    ``calibration`` (its config section) the shear tests still to do as well, and the total.
+    ``calibration`` (its config section) the shear tests still to do as well, with
+    ``experiments`` (``experiments_to_run``) the experiment jobs, and the total.
 
     ``timings`` should be those of the same terrain kind; ``shears_done`` counts the shear
     tests already behind the outputs on disk (sets, refinement, round trip).
@@ -170,8 +228,27 @@ def estimate(
         f"gspknn campaign: {total} co-simulations ({done} done, {todo} to run) at "
         f"{per_run:.1f} s each ({source}) on {cores} core(s): about {seconds / 60:.0f} min"
     )
-    if calibration is None:
+    parts, wall = [line], seconds
+    if calibration is not None:
+        shear_seconds, shear_line = _shears(calibration, n_soils, shears_done, shear_timings, cores)
+        parts.append(shear_line)
+        wall += shear_seconds
+    if experiments is not None:
+        exp_seconds, exp_line = _experiments(experiments, cores)
+        parts.append(exp_line)
+        wall += exp_seconds
+    if len(parts) == 1:
         return line
+    return "; ".join(parts) + f"; in all about {wall / 60:.0f} min"
+
+
+def _shears(
+    calibration: dict[str, Any],
+    n_soils: int,
+    shears_done: int,
+    shear_timings: list[float] | None,
+    cores: int,
+) -> tuple[float, str]:
     n_shear = planned_shears(calibration, n_soils)
     shear_todo = max(n_shear - shears_done, 0)
     preset = calibration["shear"]["preset"]
@@ -182,8 +259,7 @@ def estimate(
         "shear jobs",
     )
     shear_seconds = shear_todo * per_shear / cores
-    return (
-        f"{line}; calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
-        f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min; "
-        f"in all about {(seconds + shear_seconds) / 60:.0f} min"
+    return shear_seconds, (
+        f"calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
+        f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min"
     )

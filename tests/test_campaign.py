@@ -5,12 +5,14 @@ from __future__ import annotations
 import pytest
 
 from gspknn.campaign import (
+    DEFAULT_SECONDS_PER_EXPERIMENT,
     DEFAULT_SECONDS_PER_RUN,
     DEFAULT_SECONDS_PER_SHEAR,
     DEPOSIT_SHARE,
     SOLVER_DT_FRACTION,
     default_seconds_per_shear,
     estimate,
+    experiments_to_run,
     planned_runs,
     planned_shears,
     records_done,
@@ -111,3 +113,37 @@ def test_records_done_counts_the_sampled_terrains_only(tmp_path) -> None:
     pd.DataFrame({"terrain_id": ["t02", "t04"]}).to_parquet(samples / "b.parquet")
     (tmp_path / "samples" / "broken.parquet").write_bytes(b"not parquet")
     assert records_done(tmp_path) == 2
+
+
+def test_experiments_still_to_run_are_timed_and_estimated(tmp_path) -> None:
+    designs = ["gs_220", "gs_440", "gs_660"]
+    fresh = experiments_to_run(tmp_path, designs)
+    assert sorted(fresh) == ["fig6 gs_220", "fig6 gs_440", "fig6 gs_660", "map"] + [
+        "table3",
+        "table4",
+        "table5",
+    ]
+    assert set(fresh.values()) == {None}
+    # all seven at the default times, two cores: the work (20 min) over the cores beats the
+    # longest job (Table IV, 8 min)
+    work = sum(DEFAULT_SECONDS_PER_EXPERIMENT[k.split()[0]] for k in fresh)
+    line = estimate(SAMPLING, "bekker", cores=2, done=2180, experiments=fresh)
+    assert f"{work / 60:.0f} min of work" in line and f"about {work / 2 / 60:.0f} min" in line
+    assert line.endswith(f"in all about {work / 2 / 60:.0f} min")
+    # on many cores the longest job bounds the experiments
+    longest = DEFAULT_SECONDS_PER_EXPERIMENT["table4"]
+    line = estimate(SAMPLING, "bekker", cores=16, done=2180, experiments=fresh)
+    assert line.endswith(f"in all about {longest / 60:.0f} min")
+    # a finished experiment drops out; an earlier timing replaces the default
+    (tmp_path / "experiments" / "fig6").mkdir(parents=True)
+    (tmp_path / "experiments" / "fig6" / "gs_220.parquet").write_bytes(b"")
+    (tmp_path / "benchmarks" / "table_experiment").mkdir(parents=True)
+    (tmp_path / "benchmarks" / "table_experiment" / "table4.tsv").write_text(
+        "s\th:m:s\n1200.0\t0:20:00\n"
+    )
+    left = experiments_to_run(tmp_path, designs)
+    assert "fig6 gs_220" not in left and left["table4"] == 1200.0 and left["table3"] is None
+    line = estimate(SAMPLING, "bekker", cores=2, done=2180, experiments=left)
+    assert "6 to run (1 as timed before" in line and line.endswith("in all about 20 min")
+    # nothing left: no time
+    assert "about 0 min" in estimate(SAMPLING, "bekker", cores=2, done=2180, experiments={})

@@ -143,7 +143,13 @@ def terrain_parameters(terrain_id):
 
 
 onstart:
-    from gspknn.campaign import estimate, records_done, shears_done, timed_seconds
+    from gspknn.campaign import (
+        estimate,
+        experiments_to_run,
+        records_done,
+        shears_done,
+        timed_seconds,
+    )
 
     terrain = config["cosim"]["terrain"]
     n_soils = len(pd.read_csv(config["terrain"]["soil_table"]))
@@ -162,5 +168,6 @@ onstart:
             shear_timings=timed_seconds(
                 Path(BENCHMARKS, "shear_test").glob("*.tsv")
             ),
+            experiments=experiments_to_run(Path("results"), ROLES["fig6"]),
         )
     )
