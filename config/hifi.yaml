@@ -2,11 +2,13 @@
 #   snakemake -j2 --configfile config/hifi.yaml
 # The co-simulations run on the DEM soil with finer grains (r = 0.015 m instead of 0.02 m,
 # about 2.4 times as many per patch), and the calibration shears samples of the same grains
-# (the SVM's micro-parameters belong to one grain size), in the same 0.6 m box.
+# (the SVM's micro-parameters belong to one grain size), in the same 0.6 m box. The shear
+# phases keep the solver's step (shear_dt_fraction null): config.yaml's full step for them was
+# validated on the default box's r = 0.02 m grains only (2026-12-18), not on these.
 calibration:
   shear:
     preset: default
-    overrides: {radius: 0.015, n_particles: 5926}
+    overrides: {radius: 0.015, n_particles: 5926, shear_dt_fraction: null}
   device: auto
 cosim:
   terrain: dem
