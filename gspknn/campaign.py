@@ -176,11 +176,12 @@ def _experiments(experiments: dict[str, float | None], cores: int) -> tuple[floa
     n_timed = sum(t is not None for t in experiments.values())
     work, longest = sum(seconds.values()), max(seconds.values(), default=0.0)
     wall = max(longest, work / cores)
-    source = (
-        "as timed before"
-        if n_timed == len(seconds)
-        else f"{n_timed} as timed before, the rest at the default config's times"
-    )
+    if n_timed == len(seconds):
+        source = "as timed before"
+    elif n_timed == 0:
+        source = "at the default config's times"
+    else:
+        source = f"{n_timed} as timed before, the rest at the default config's times"
     return wall, (
         f"experiments: {len(seconds)} to run ({source}), {work / 60:.0f} min of work, "
         f"the longest {longest / 60:.0f} min: about {wall / 60:.0f} min"

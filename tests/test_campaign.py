@@ -129,6 +129,7 @@ def test_experiments_still_to_run_are_timed_and_estimated(tmp_path) -> None:
     work = sum(DEFAULT_SECONDS_PER_EXPERIMENT[k.split()[0]] for k in fresh)
     line = estimate(SAMPLING, "bekker", cores=2, done=2180, experiments=fresh)
     assert f"{work / 60:.0f} min of work" in line and f"about {work / 2 / 60:.0f} min" in line
+    assert "7 to run (at the default config's times)" in line
     assert line.endswith(f"in all about {work / 2 / 60:.0f} min")
     # on many cores the longest job bounds the experiments
     longest = DEFAULT_SECONDS_PER_EXPERIMENT["table4"]
