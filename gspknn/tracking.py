@@ -108,7 +108,7 @@ class TrackedRun:
         params = [Param(k, v) for k, v in entities.get("params", {}).items()]
         metrics = [Metric(k, v, ts, step) for k, v, ts, step in entities.get("metrics", [])]
         tags = [RunTag(k, v) for k, v in entities.get("tags", {}).items()]
-        for i in range(0, max(len(params), len(metrics), len(tags), 1), 100):
+        for i in range(0, max(len(params), len(metrics), len(tags)), 100):
             self._client.log_batch(
                 self.run_id,
                 metrics=metrics[i : i + 100],
