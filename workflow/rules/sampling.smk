@@ -14,7 +14,6 @@ checkpoint sample:
         f"{BENCHMARKS}/sample.tsv"
     conda:
         "../../envs/gspknn.yaml"
-    resources:
     params:
         sampling=cfg_json("sampling"),
         simulator=simulator_json(),
