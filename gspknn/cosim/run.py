@@ -37,7 +37,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import brentq, fsolve
+
+from gspknn.roots import brentq
 
 if TYPE_CHECKING:  # pandas only for the optional trajectory (the GPU machine lacks it)
     import pandas as pd
@@ -559,6 +560,8 @@ class _RigidBalance:
             x0 = [w_e0, 50.0, w_e0 * gb * big_r]
         else:
             raise ValueError(f"unknown drive mode {mode!r}")
+        from scipy.optimize import fsolve  # here: the co-simulation jobs never need it (roots.py)
+
         sol, _, ier, msg = fsolve(res, x0, full_output=True)
         if ier != 1 or np.max(np.abs(res(sol))) > 1e-6:
             where = f"gear {gear}, slope {self.slope_deg}"

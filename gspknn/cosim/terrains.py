@@ -28,7 +28,8 @@ from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from scipy.optimize import brentq
+
+from gspknn.roots import brentq
 
 NORMAL = np.array([0.0, 0.0, 1.0])
 

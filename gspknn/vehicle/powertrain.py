@@ -46,7 +46,8 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
+
+from gspknn.roots import brentq
 
 RPM = np.pi / 30.0  # rad/s per rpm
 
