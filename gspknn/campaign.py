@@ -166,6 +166,19 @@ def experiments_to_run(results: Path, fig6_designs: Iterable[str]) -> dict[str, 
     return out
 
 
+def experiment_priority(kind: str) -> float:
+    """Snakemake ``priority`` of an experiment job (``kind`` a key of
+    :data:`DEFAULT_SECONDS_PER_EXPERIMENT`): below every other job's 0, so that the experiments
+    wait until no co-simulation, shear test or calibration job is ready, and then start longest
+    first (Table IV, Table III, Fig. 6, the map, Table V on the default timings). Table IV reads
+    every design, so it is ready last; any experiment started before it would leave one core
+    idle at the end while Table IV runs alone (about 5 min of the 2026-12-18 campaign)."""
+    seconds = DEFAULT_SECONDS_PER_EXPERIMENT[kind]
+    if not 0.0 < seconds < 1e4:
+        raise ValueError(f"experiment {kind}: {seconds} s is outside (0, 1e4) s")
+    return round(seconds / 1e4 - 1.0, 4)
+
+
 def _experiments(experiments: dict[str, float | None], cores: int) -> tuple[float, str]:
     """Wall seconds and a phrase for the experiment jobs still to run: they follow the
     co-simulations, so their time is the larger of their work over the cores and the longest."""

@@ -12,6 +12,7 @@ from gspknn.campaign import (
     SOLVER_DT_FRACTION,
     default_seconds_per_shear,
     estimate,
+    experiment_priority,
     experiments_to_run,
     planned_runs,
     planned_shears,
@@ -148,3 +149,15 @@ def test_experiments_still_to_run_are_timed_and_estimated(tmp_path) -> None:
     assert "6 to run (1 as timed before" in line and line.endswith("in all about 20 min")
     # nothing left: no time
     assert "about 0 min" in estimate(SAMPLING, "bekker", cores=2, done=2180, experiments={})
+
+
+def test_experiments_run_after_everything_else_longest_first() -> None:
+    """Snakemake priorities: every experiment below the other jobs' 0, Table IV (ready last,
+    the longest) first of them, then in falling order of the default times."""
+    prio = {k: experiment_priority(k) for k in DEFAULT_SECONDS_PER_EXPERIMENT}
+    assert all(-1.0 < p < 0.0 for p in prio.values())
+    by_time = sorted(prio, key=DEFAULT_SECONDS_PER_EXPERIMENT.__getitem__, reverse=True)
+    assert sorted(prio, key=prio.__getitem__, reverse=True) == by_time
+    assert by_time[:2] == ["table4", "table3"]
+    with pytest.raises(KeyError):
+        experiment_priority("table9")

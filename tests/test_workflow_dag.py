@@ -20,6 +20,9 @@ def test_dry_run(tmp_path, extra) -> None:
     for rule in ("terrain", "plot_terrain", "sample"):
         assert rule in out
     assert "default campaign" not in out  # no stray output from the CLI at parse time
+    # the experiments wait for the other jobs (priority 0), Table IV first (campaign.py)
+    table4 = out.index("wildcards: kind=table4")
+    assert out[table4 : table4 + 200].split("priority: ")[1].startswith("-0.95")
 
 
 def test_lint_is_clean(tmp_path) -> None:

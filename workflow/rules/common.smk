@@ -6,6 +6,7 @@ import pandas as pd
 
 from snakemake.utils import validate
 
+from gspknn.campaign import experiment_priority
 from gspknn.config import canonical_json, check_consistency
 from gspknn.evaluation.stage import design_roles
 from gspknn.sampling import design_names

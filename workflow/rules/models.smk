@@ -12,6 +12,7 @@ rule fig6_experiment:
         "logs/fig6_experiment/{design}.log",
     benchmark:
         f"{BENCHMARKS}/fig6_experiment/{{design}}.tsv"
+    priority: experiment_priority("fig6")
     conda:
         "../../envs/gspknn.yaml"
     threads: 1
@@ -39,6 +40,7 @@ rule table_experiment:
         f"{BENCHMARKS}/table_experiment/{{kind}}.tsv"
     wildcard_constraints:
         kind="table3|table4|table5",
+    priority: lambda w: experiment_priority(w.kind)
     conda:
         "../../envs/gspknn.yaml"
     threads: 1
@@ -69,6 +71,7 @@ rule mobility_map:
         "logs/mobility_map.log",
     benchmark:
         f"{BENCHMARKS}/mobility_map.tsv"
+    priority: experiment_priority("map")
     conda:
         "../../envs/gspknn.yaml"
     threads: 1
