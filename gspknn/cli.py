@@ -380,11 +380,11 @@ def add_cosim(sub: argparse._SubParsersAction) -> None:
 
 
 def run_cosim(args: argparse.Namespace) -> None:
-    import pandas as pd
-
+    # neither pandas nor SciPy on this path: the workflow starts one process per terrain, and
+    # their imports were 0.7-1.3 s of a 2.6-3.4 s Bekker-Wong job (tests/test_roots.py checks)
     from gspknn.cosim.stage import cosimulate, plot_trajectory
-    from gspknn.io import save_figure, write_parquet
-    from gspknn.sampling import terrain_id
+    from gspknn.io import save_figure, write_parquet, write_records
+    from gspknn.sampling.ids import terrain_id
 
     params = dict(args.params)
     if args.terrain:
@@ -434,7 +434,7 @@ def run_cosim(args: argparse.Namespace) -> None:
     )
     row = {"terrain_id": tid, **record}
     if args.out:
-        write_parquet(pd.DataFrame([row]), args.out)
+        write_records([row], args.out)
     if args.trajectory is not None and trajectory is not None:
         write_parquet(trajectory, args.trajectory)
     if args.plot is not None and trajectory is not None:

@@ -13,11 +13,13 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+if TYPE_CHECKING:  # imported where used (frame_id): a co-simulation job never loads pandas
+    import pandas as pd
 
 
 class InputError(ValueError):
@@ -56,6 +58,56 @@ def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str], **metadata: st
         pq.write_table(table, tmp, compression="zstd")
 
 
+def _record_column(values: list[Any]) -> pa.Array:
+    """One column of Python scalars (bool, int, float, str or None) as an Arrow array, built
+    from its buffers: pyarrow's converters from Python objects (``pa.array``,
+    ``Table.from_pylist``) import pandas on first use, 0.3-0.5 s in a fresh process."""
+    import numpy as np
+
+    values = [v.item() if isinstance(v, np.generic) else v for v in values]
+    present = [v is not None for v in values]
+    kinds = {type(v) for v in values if v is not None}
+    n = len(values)
+    if not kinds:
+        return pa.Array.from_buffers(pa.null(), n, [None], null_count=n)
+    validity = None if all(present) else pa.py_buffer(np.packbits(present, bitorder="little"))
+    nulls = present.count(False)
+    if kinds == {bool}:
+        bits = np.packbits([bool(v) for v in values], bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [validity, pa.py_buffer(bits)], nulls)
+    if kinds == {int}:
+        data = np.array([v if v is not None else 0 for v in values], dtype=np.int64)
+        return pa.Array.from_buffers(pa.int64(), n, [validity, pa.py_buffer(data)], nulls)
+    if kinds <= {int, float}:
+        data = np.array([v if v is not None else 0.0 for v in values], dtype=np.float64)
+        return pa.Array.from_buffers(pa.float64(), n, [validity, pa.py_buffer(data)], nulls)
+    if kinds == {str}:
+        encoded = [v.encode() if v is not None else b"" for v in values]
+        offsets = np.concatenate([[0], np.cumsum([len(b) for b in encoded])]).astype(np.int64)
+        buffers = [validity, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
+        return pa.Array.from_buffers(pa.large_string(), n, buffers, nulls)
+    raise TypeError(f"a record column holds {sorted(k.__name__ for k in kinds)}: not scalars")
+
+
+def write_records(
+    rows: list[dict[str, Any]], path: str | os.PathLike[str], **metadata: str
+) -> None:
+    """Write ``rows`` (dicts of the same keys, each value a bool, int, float, str or None) to
+    Parquet atomically, without pandas: what :func:`write_parquet` writes for a DataFrame of
+    them (strings as large_string, as pandas 3's str columns), read back by
+    :func:`read_parquet` to the same frame. A co-simulation job writes its one record this way
+    and so never imports pandas (tests/test_io.py)."""
+    names = list(rows[0]) if rows else []
+    if any(list(r) != names for r in rows):
+        raise ValueError("write_records: every row needs the same keys in the same order")
+    columns = [_record_column([r[k] for r in rows]) for k in names]
+    table = pa.Table.from_arrays(columns, names=names)
+    if metadata:
+        table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+
+
 def read_parquet(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Read a Parquet file, turning a missing or corrupt file into an :class:`InputError`."""
     p = Path(path)
@@ -76,6 +128,8 @@ def parquet_metadata(path: str | os.PathLike[str]) -> dict[str, str]:
 def frame_id(df: pd.DataFrame, length: int = 16) -> str:
     """A content id of a table's values (NaN allowed), independent of its index."""
     import hashlib
+
+    import pandas as pd
 
     digest = pd.util.hash_pandas_object(df, index=False).to_numpy().tobytes()
     cols = ",".join(map(str, df.columns)).encode()

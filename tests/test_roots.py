@@ -1,5 +1,6 @@
 """gspknn.roots.brentq against SciPy's: the same iterates, so the same roots to the bit, and
-SciPy's errors; and the reason it exists, a co-simulation job that does not import SciPy."""
+SciPy's errors; and the reason it exists, a co-simulation job that imports neither SciPy nor
+pandas (with gspknn.io.write_records)."""
 
 from __future__ import annotations
 
@@ -79,9 +80,9 @@ def test_errors_as_scipy() -> None:
         optimize.brentq(lambda x: (x - 0.3) ** 3, -1.0, 1.0, maxiter=3)
 
 
-def test_bekker_cosim_job_does_not_import_scipy(tmp_path) -> None:
+def test_bekker_cosim_job_imports_neither_scipy_nor_pandas(tmp_path) -> None:
     """The workflow's run_cosim job, as the rule calls it, on the Bekker-Wong terrain: SciPy
-    (0.4-0.7 s to import, scipy.optimize with it) stays out of the process."""
+    (0.4-0.7 s to import with scipy.optimize) and pandas (0.3-0.5 s) stay out of the process."""
     from gspknn.config import validate_section
     from gspknn.sampling import terrain_id
 
@@ -93,7 +94,7 @@ def test_bekker_cosim_job_does_not_import_scipy(tmp_path) -> None:
         f"rc = main({['cosim', '--terrain-id', tid, '--c', '7.6', '--phi', '32.8', '--slope', '12', '--params', json.dumps(params), '--out', str(tmp_path / 'r.parquet')]!r})\n"  # noqa: E501
         "assert rc in (0, None), rc\n"
         "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'sklearn', 'torch',"
-        " 'warp', 'matplotlib', 'mlflow'}))\n"
+        " 'warp', 'matplotlib', 'mlflow', 'pandas'}))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True

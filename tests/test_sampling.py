@@ -206,21 +206,21 @@ def test_validation_picks_stay_put_when_the_pool_changes(rasters) -> None:
 
 
 def test_terrain_id_changes_with_the_simulator_version(monkeypatch) -> None:
-    import gspknn.sampling.designs as designs_module
+    import gspknn.sampling.ids as ids_module
 
     sim = {"terrain": "bekker", "settings": {}}
     before = terrain_id(7.6, 32.8, 12.0, sim)
-    monkeypatch.setattr(designs_module, "SIMULATOR_VERSION", "next")
+    monkeypatch.setattr(ids_module, "SIMULATOR_VERSION", "next")
     assert terrain_id(7.6, 32.8, 12.0, sim) != before
 
 
 def test_the_dem_terrain_version_reruns_dem_runs_only(monkeypatch) -> None:
-    import gspknn.sampling.designs as designs_module
+    import gspknn.sampling.ids as ids_module
 
     dem = {"terrain": "dem", "settings": {}, "dem": {}}
     bekker = {"terrain": "bekker", "settings": {}, "dem": {}}
     a, b = terrain_id(7.6, 32.8, 12.0, dem), terrain_id(7.6, 32.8, 12.0, bekker)
-    monkeypatch.setattr(designs_module, "DEM_TERRAIN_VERSION", "next")
+    monkeypatch.setattr(ids_module, "DEM_TERRAIN_VERSION", "next")
     assert terrain_id(7.6, 32.8, 12.0, dem) != a
     assert terrain_id(7.6, 32.8, 12.0, bekker) == b
 

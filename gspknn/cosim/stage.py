@@ -9,11 +9,12 @@ a design's manifest with the records of its terrains.
 from __future__ import annotations
 
 import math
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from gspknn.config import ConfigError
+
+if TYPE_CHECKING:  # pandas is imported where it is used: a co-simulation job never needs it
+    import pandas as pd
 
 MS_TO_KMH = 3.6
 USABLE = ("ok", "immobilised")  # statuses whose speed is a real outcome (0 when immobilised)
@@ -101,6 +102,8 @@ def collect_dataset(manifest: pd.DataFrame, runs: list[pd.DataFrame]) -> pd.Data
     Every terrain of the manifest must have exactly one record; failed runs stay in the table
     with their status and reason (``v_kmh`` NaN) for the models to leave out and count.
     """
+    import pandas as pd
+
     if not runs:
         raise ConfigError("collect: no co-simulation records given")
     rec = pd.concat(runs, ignore_index=True)
