@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import statistics
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -141,27 +141,18 @@ def timed_seconds(benchmark_files: Iterable[Path]) -> list[float]:
     return out
 
 
-def experiments_to_run(results: Path, fig6_designs: Iterable[str]) -> dict[str, float | None]:
-    """The experiment jobs whose output is not under ``results`` yet: label -> the wall seconds
-    of its last timed run (Snakemake's benchmark TSV), None if never timed."""
-    bench = results / "benchmarks"
-    jobs = {
-        f"fig6 {d}": (
-            results / "experiments" / "fig6" / f"{d}.parquet",
-            bench / "fig6_experiment" / f"{d}.tsv",
-        )
-        for d in fig6_designs
-    }
-    for kind in ("table3", "table4", "table5"):
-        jobs[kind] = (
-            results / "experiments" / f"{kind}.parquet",
-            bench / "table_experiment" / f"{kind}.tsv",
-        )
-    jobs["map"] = (results / "map" / "predictions.parquet", bench / "mobility_map.tsv")
+def experiments_to_run(
+    jobs: Mapping[str, tuple[str | Path, str | Path]],
+) -> dict[str, float | None]:
+    """The experiment jobs whose output is not there yet: label -> the wall seconds of its last
+    timed run (Snakemake's benchmark TSV), None if never timed. ``jobs`` maps each label (its
+    first word a key of :data:`DEFAULT_SECONDS_PER_EXPERIMENT`, e.g. ``fig6 gs_220``) to the
+    job's output and benchmark paths, as the workflow's rules name them
+    (``workflow/rules/common.smk``, onstart)."""
     out: dict[str, float | None] = {}
     for label, (output, tsv) in jobs.items():
-        if not output.is_file():
-            timed = timed_seconds([tsv])
+        if not Path(output).is_file():
+            timed = timed_seconds([Path(tsv)])
             out[label] = timed[-1] if timed else None
     return out
 

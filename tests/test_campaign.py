@@ -116,9 +116,26 @@ def test_records_done_counts_the_sampled_terrains_only(tmp_path) -> None:
     assert records_done(tmp_path) == 2
 
 
+def _experiment_jobs(results) -> dict:
+    """The workflow's experiment outputs and benchmarks (common.smk's experiment_jobs)."""
+    jobs = {
+        f"fig6 {d}": (
+            results / "experiments" / "fig6" / f"{d}.parquet",
+            results / "benchmarks" / "fig6_experiment" / f"{d}.tsv",
+        )
+        for d in ["gs_220", "gs_440", "gs_660"]
+    }
+    for kind in ("table3", "table4", "table5"):
+        jobs[kind] = (
+            results / "experiments" / f"{kind}.parquet",
+            results / "benchmarks" / "table_experiment" / f"{kind}.tsv",
+        )
+    jobs["map"] = (results / "map" / "predictions.parquet", results / "benchmarks" / "map.tsv")
+    return jobs
+
+
 def test_experiments_still_to_run_are_timed_and_estimated(tmp_path) -> None:
-    designs = ["gs_220", "gs_440", "gs_660"]
-    fresh = experiments_to_run(tmp_path, designs)
+    fresh = experiments_to_run(_experiment_jobs(tmp_path))
     assert sorted(fresh) == ["fig6 gs_220", "fig6 gs_440", "fig6 gs_660", "map"] + [
         "table3",
         "table4",
@@ -143,7 +160,7 @@ def test_experiments_still_to_run_are_timed_and_estimated(tmp_path) -> None:
     (tmp_path / "benchmarks" / "table_experiment" / "table4.tsv").write_text(
         "s\th:m:s\n1200.0\t0:20:00\n"
     )
-    left = experiments_to_run(tmp_path, designs)
+    left = experiments_to_run(_experiment_jobs(tmp_path))
     assert "fig6 gs_220" not in left and left["table4"] == 1200.0 and left["table3"] is None
     line = estimate(SAMPLING, "bekker", cores=2, done=2180, experiments=left)
     assert "6 to run (1 as timed before" in line and line.endswith("in all about 20 min")

@@ -44,7 +44,10 @@ def test_bad_config_stops_before_any_job(tmp_path) -> None:
 def test_params_trigger_reruns_only_what_changed(tmp_path) -> None:
     wd = copy_workflow(tmp_path)
     quick = ["--configfile", "config/quick.yaml"]
-    assert run_snakemake(wd, "-j2", "samples", *quick).returncode == 0
+    res = run_snakemake(wd, "-j2", "samples", *quick)
+    assert res.returncode == 0, res.stderr
+    # the start-up estimate, its experiment jobs named by the rules (common.smk, onstart)
+    assert "experiments: 6 to run (at the default config's times)" in res.stdout + res.stderr
     (wd / "config" / "dpi.yaml").write_text("preview:\n  dpi: 60\n")
     res = run_snakemake(wd, "-n", "-j2", "samples", *quick, "config/dpi.yaml")
     out = res.stdout + res.stderr

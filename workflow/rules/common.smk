@@ -143,6 +143,20 @@ def terrain_parameters(terrain_id):
     return {k: repr(float(row[k])) for k in ("c_kpa", "phi_deg", "slope_deg")}
 
 
+def experiment_jobs():
+    """label -> (output, benchmark TSV) of each experiment job, from the rules themselves."""
+
+    def paths(rule, output, **wildcards):
+        return expand(output, **wildcards)[0], expand(rule.benchmark, **wildcards)[0]
+
+    fig6, table = rules.fig6_experiment, rules.table_experiment
+    return {
+        **{f"fig6 {d}": paths(fig6, fig6.output.runs, design=d) for d in ROLES["fig6"]},
+        **{k: paths(table, table.output.table, kind=k) for k in ("table3", "table4", "table5")},
+        "map": paths(rules.mobility_map, rules.mobility_map.output.predictions),
+    }
+
+
 onstart:
     from gspknn.campaign import (
         estimate,
@@ -169,6 +183,6 @@ onstart:
             shear_timings=timed_seconds(
                 Path(BENCHMARKS, "shear_test").glob("*.tsv")
             ),
-            experiments=experiments_to_run(Path("results"), ROLES["fig6"]),
+            experiments=experiments_to_run(experiment_jobs()),
         )
     )
