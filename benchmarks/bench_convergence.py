@@ -18,8 +18,9 @@ scaled to the hifi radius, ``gspknn.calibration.similar_calibration``), which sa
 shear campaign at the cost of the size effect ``bench_shear.py --similar`` measures.
 
 The legs can run apart (on different machines, or a slice of the terrains per call: ``--legs``,
-``--start``, ``--n``, ``--jobs`` processes at once), each writing its rows to ``--out``; then
-``--merge a.csv b.csv ...`` pairs the rows by terrain and prints the summary.
+``--start``, ``--n``, ``--jobs`` processes at once, ``--skip`` an earlier call's rows), each
+writing its rows to ``--out``; then ``--merge a.csv b.csv ...`` pairs the rows by terrain and
+prints the summary.
 
 Where the calibration's soils immobilise the vehicle at both fidelities, ``--micro`` runs a
 fixed micro-parameter set instead (the hifi leg's made similar to its grains) over
@@ -176,6 +177,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="CSV of the runs")
     p.add_argument("--progress", action="store_true", help="a line per simulated second of a run")
     p.add_argument("--merge", type=Path, nargs="+", help="summarise these CSVs of runs instead")
+    p.add_argument(
+        "--skip",
+        type=Path,
+        nargs="+",
+        default=[],
+        help="CSVs of runs already made (an earlier call's --out): their terrain and leg pairs"
+        " are not run again",
+    )
     args = p.parse_args(argv)
 
     cfg = validate_config(yaml.safe_load(args.config.read_text()))
@@ -228,11 +237,21 @@ def main(argv: list[str] | None = None) -> int:
         read = pd.read_csv if args.terrains.suffix == ".csv" else pd.read_parquet  # no pyarrow
         terrains = read(args.terrains)[cols].iloc[args.start : args.start + args.n]
         source = f"{args.terrains} (rows {args.start}-{args.start + len(terrains) - 1})"
+    done = set()
+    for f in args.skip:
+        if f.is_file():
+            done |= set(pd.read_csv(f)[["terrain_id", "leg"]].itertuples(index=False, name=None))
     tasks = [
         (leg, row, *fidelity[leg], args.progress)
         for row in terrains.to_dict("records")
         for leg in args.legs
+        if (row["terrain_id"], leg) not in done
     ]
+    if done:
+        print(f"{len(done)} runs of --skip left out", flush=True)
+    if not tasks:
+        print("nothing to run")
+        return 0
     print(
         f"{len(terrains)} terrains: {source}; legs {args.legs}; device {args.device};"
         f" {args.jobs} at once",
