@@ -6,8 +6,7 @@ does not load the vehicle model (Pinocchio) with it."""
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from gspknn._lazy import lazy_names
 
 _RUN = (
     "CosimSettings",
@@ -47,14 +46,4 @@ _HOME = {
 __all__ = sorted(_HOME)
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'gspknn.cosim' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+__getattr__, __dir__ = lazy_names(globals(), _HOME)

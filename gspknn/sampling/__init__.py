@@ -5,8 +5,7 @@ only :func:`terrain_id` (:mod:`gspknn.sampling.ids`), does not load pandas with 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from gspknn._lazy import lazy_names
 
 _HOME = {
     "design_names": "gspknn.sampling.designs",
@@ -20,14 +19,4 @@ _HOME = {
 __all__ = sorted(_HOME)
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'gspknn.sampling' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+__getattr__, __dir__ = lazy_names(globals(), _HOME)
