@@ -9,12 +9,12 @@ from pathlib import Path
 from typing import Any
 
 # Seconds per co-simulation job (process start included) when no earlier run has been timed:
-# the mean of 1457 Bekker-Wong jobs of the default campaign (`snakemake -j2` on the project's
-# 2-core CPU machine, 2026-12-17, beside the shear jobs and Snakemake's own scheduling; the
-# median was 3.0 s); rigid as measured under load before (README, Performance); dem is the
-# default fidelity's warm-started run (4 simulated s at 107 wall s per simulated second plus
-# 28 s of bed settling).
-DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 3.4, "dem": 460.0}
+# the mean of the 2180 Bekker-Wong jobs of the default campaign (`snakemake -j2` on the
+# project's 2-core CPU machine, 2026-12-18, code of 364e3f8: no SciPy or pandas in a job,
+# Snakemake's own scheduling beside; the median was 1.78 s); rigid as measured under load
+# before those imports went (README, Performance); dem is the default fidelity's warm-started
+# run (4 simulated s at 107 wall s per simulated second plus 28 s of bed settling).
+DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 460.0}
 # Seconds per direct shear test (three pressures) when none has been timed, and the DEM step
 # (fraction of the critical step) they were measured at; a test's time is inversely
 # proportional to the step (the 80 sets at 1.0 took 0.51 of their time at 0.5, 2026-12-17).
