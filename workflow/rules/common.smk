@@ -152,7 +152,10 @@ def experiment_jobs():
     fig6, table = rules.fig6_experiment, rules.table_experiment
     return {
         **{f"fig6 {d}": paths(fig6, fig6.output.runs, design=d) for d in ROLES["fig6"]},
-        **{k: paths(table, table.output.table, kind=k) for k in ("table3", "table4", "table5")},
+        **{
+            k: paths(table, table.output.table, kind=k)
+            for k in ("table3", "table4", "table5")
+        },
         "map": paths(rules.mobility_map, rules.mobility_map.output.predictions),
     }
 
