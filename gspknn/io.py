@@ -49,7 +49,11 @@ def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str], **metadata: st
     The bytes depend only on the data, the metadata and the library versions, so the same
     inputs give byte-identical files (the determinism tests rely on it).
     """
-    table = pa.Table.from_pandas(df, preserve_index=False)
+    _write_table(pa.Table.from_pandas(df, preserve_index=False), path, metadata)
+
+
+def _write_table(table: pa.Table, path: str | os.PathLike[str], metadata: dict[str, str]) -> None:
+    """``table`` with ``metadata`` added to its schema's, written to Parquet atomically."""
     if metadata:
         meta = dict(table.schema.metadata or {})
         meta.update({k.encode(): v.encode() for k, v in metadata.items()})
@@ -101,11 +105,7 @@ def write_records(
     if any(list(r) != names for r in rows):
         raise ValueError("write_records: every row needs the same keys in the same order")
     columns = [_record_column([r[k] for r in rows]) for k in names]
-    table = pa.Table.from_arrays(columns, names=names)
-    if metadata:
-        table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
-    with atomic_path(path) as tmp:
-        pq.write_table(table, tmp, compression="zstd")
+    _write_table(pa.Table.from_arrays(columns, names=names), path, metadata)
 
 
 def read_parquet(path: str | os.PathLike[str]) -> pd.DataFrame:

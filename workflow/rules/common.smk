@@ -21,6 +21,8 @@ DESIGNS = design_names(config["sampling"])
 ROLES = design_roles(config["sampling"])
 # Snakemake's per-job timings (benchmark:); the campaign estimate at start reads them back
 BENCHMARKS = "results/benchmarks"
+# the experiments of rule table_experiment (one per table of section V that is not Fig. 6's)
+TABLE_EXPERIMENTS = ("table3", "table4", "table5")
 # table file name -> the kind `gspknn table` writes
 TABLE_KINDS = {
     "fig6": "fig6",
@@ -152,10 +154,7 @@ def experiment_jobs():
     fig6, table = rules.fig6_experiment, rules.table_experiment
     return {
         **{f"fig6 {d}": paths(fig6, fig6.output.runs, design=d) for d in ROLES["fig6"]},
-        **{
-            k: paths(table, table.output.table, kind=k)
-            for k in ("table3", "table4", "table5")
-        },
+        **{k: paths(table, table.output.table, kind=k) for k in TABLE_EXPERIMENTS},
         "map": paths(rules.mobility_map, rules.mobility_map.output.predictions),
     }
 

@@ -39,7 +39,7 @@ rule table_experiment:
     benchmark:
         f"{BENCHMARKS}/table_experiment/{{kind}}.tsv"
     wildcard_constraints:
-        kind="table3|table4|table5",
+        kind="|".join(TABLE_EXPERIMENTS),
     priority: lambda w: experiment_priority(w.kind)
     conda:
         "../../envs/gspknn.yaml"
