@@ -87,7 +87,8 @@ def test_shear_phase_step_keeps_the_deposit_and_the_strength(rig: ShearRig) -> N
     assert coarse.solver.dt == pytest.approx(2.0 * rig.solver.dt)
     a, b = rig.run(50.0e3), coarse.run(50.0e3)
     assert b.dt_s == pytest.approx(2.0 * a.dt_s)
-    # the shear phase is converged in the step (README, "The time step"): same peak within 10 %
+    # the shear phase is converged in the step (docs/dem_soil.md, "The time step"): same peak
+    # within 10 %
     assert b.tau_peak_pa == pytest.approx(a.tau_peak_pa, rel=0.1)
     assert b.packing_fraction == pytest.approx(a.packing_fraction, abs=0.01)
 
