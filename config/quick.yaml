@@ -33,6 +33,6 @@ calibration:
   refine_rounds: 1
   replicates: 1
 # The quick DEM beds also keep side walls 0.1 m from the tyre (the default's 0.4 m takes 2.3
-# times the grains; at 0.1 m the walls cost the towed wheel up to 0.1 of DP/W: README).
+# times the grains; at 0.1 m the walls cost the towed wheel up to 0.1 of DP/W: docs/dem_soil.md).
 cosim:
   dem: {radius: 0.04, depth: 0.32, margin: 0.1}

@@ -77,7 +77,7 @@ class DemTerrainSettings:
     # the rut. Towed wheel (20 bars, 20 % slip) on a Table I-like set: DP/W -0.09, -0.04,
     # +0.02, -0.01 at 0.1, 0.25, 0.4, 0.6 m; the HMMWV from 3 m/s on level c = 12.3 kPa,
     # phi = 44.3 deg: 2.2 m/s, slip 0.66 after 6 s at 0.1 m, 4.7 m/s, slip 0.39 at 0.4 m
-    # (README, "Side walls"; 2026-12-17)
+    # (docs/dem_soil.md, "Side walls"; 2026-12-17)
     margin: float = 0.4
     depth: float = 0.24  # m, settled bed depth
     shift: float = 0.3  # m, patch move

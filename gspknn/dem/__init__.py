@@ -1,5 +1,5 @@
-"""Discrete element soil engine on NVIDIA Warp (CPU and CUDA), the direct shear test and the
-plate sinkage test.
+"""Discrete element soil engine on NVIDIA Warp (CPU and CUDA), the direct shear test, the
+plate sinkage test and the angle of repose test.
 
 Only numpy and warp are imported here (pandas only inside ``ShearResult.to_frame``), so the
 engine and its benchmark run without the rest of the project's dependencies.
@@ -22,6 +22,7 @@ from .plate import (
     bekker_fit,
     plate_sinkage_campaign,
 )
+from .repose import HeapProfile, ReposeResult, ReposeSettings, heap_profile, repose_test
 from .shear import (
     CampaignResult,
     ShearResult,
@@ -53,6 +54,7 @@ __all__ = [
     "ContactForces",
     "DemError",
     "DemSolver",
+    "HeapProfile",
     "MicroParams",
     "NeighbourCapacityError",
     "ParticleSpec",
@@ -60,6 +62,8 @@ __all__ = [
     "PlateResult",
     "PlateRig",
     "PlateSettings",
+    "ReposeResult",
+    "ReposeSettings",
     "ShearResult",
     "ShearRig",
     "ShearSettings",
@@ -67,8 +71,10 @@ __all__ = [
     "SolverSettings",
     "bekker_fit",
     "critical_time_step",
+    "heap_profile",
     "mohr_coulomb_fit",
     "plate_sinkage_campaign",
+    "repose_test",
     "resolve_device",
     "run_shear_test",
     "scale_to_radius",

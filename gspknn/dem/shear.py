@@ -69,11 +69,11 @@ packings' scatter (7.4 +- 0.9 kPa, 42.0 +- 2.2 deg; 7.3 +- 2.3, 42.3 +- 1.6; 6.6
 42.1 +- 1.5), 0.25 gives 5.7 +- 1.1 kPa and 44.3 +- 1.1 deg, and that shift follows the step
 of the deposition, not of the shear phase (``bench_shear.py --dt-fraction``,
 ``--prep-dt-fraction``). Over the calibration's 80 sets the step 1.0 raises phi by 1.6 deg
-on those of 25-32 deg, so the solver's default stays 0.5 (README, "The time step"). With the
-deposit at 0.5, consolidating and shearing at 1.0 (``shear_dt_fraction``) gives the 0.5 run's
-strength: over the 80 sets dc -0.10 +- 1.20 kPa, dphi +0.04 +- 0.86 deg, in 0.67 of a job's
-time (the deposit keeps its cost). The workflow's config does so since 2026-12-18; the field's
-own default (None) keeps the solver's step throughout.
+on those of 25-32 deg, so the solver's default stays 0.5 (docs/dem_soil.md, "The time
+step"). With the deposit at 0.5, consolidating and shearing at 1.0 (``shear_dt_fraction``)
+gives the 0.5 run's strength: over the 80 sets dc -0.10 +- 1.20 kPa, dphi +0.04 +- 0.86
+deg, in 0.67 of a job's time (the deposit keeps its cost). The workflow's config does so
+since 2026-12-18; the field's own default (None) keeps the solver's step throughout.
 """
 
 from __future__ import annotations

@@ -681,6 +681,9 @@ class DemSolver:
         settings: numerical settings.
         device: ``"auto"`` (CUDA when present), ``"cpu"``, ``"cuda:0"``, ...
         velocities: optional (n, 3) initial velocities, m/s.
+        domain: optional (lo, hi) corners of the region the grains will occupy, where it
+            exceeds their initial extent (a heap spreading over a floor): the cell grid is
+            sized to it, so that spread-out grains do not crowd its wrapped buckets.
     """
 
     def __init__(
@@ -693,6 +696,7 @@ class DemSolver:
         settings: SolverSettings | None = None,
         device: str | None = "auto",
         velocities: np.ndarray | None = None,
+        domain: tuple[Sequence[float], Sequence[float]] | None = None,
     ):
         self.settings = settings or SolverSettings()
         s = self.settings
@@ -789,6 +793,9 @@ class DemSolver:
             # the cell grid: the particles' extent plus margins, wrapped beyond it (a spatial
             # hash); at most about CELLS_PER_PARTICLE buckets per particle, at least 4 a side
             lo, hi = x0.min(axis=0), x0.max(axis=0)
+            if domain is not None:  # the region the grains will spread over, if larger
+                lo = np.minimum(lo, np.asarray(domain[0], dtype=np.float64))
+                hi = np.maximum(hi, np.asarray(domain[1], dtype=np.float64))
             extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
             dims = np.array([min(256, max(4, math.ceil(e / self.cell))) for e in extent])
             budget = max(64, CELLS_PER_PARTICLE * n)
