@@ -87,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     if soil is not None:
         print(f"the set's shear test: c {soil[0]:g} kPa, phi {soil[1]:g} deg")
     print(
-        "set                         mu   mu_r  coh_kPa | angle_deg   r2  heap_m  column_m"
-        "  at_rest  sim_s   steps  wall_s  particle_steps_s"
+        "set                         mu   mu_r  coh_kPa |   status  angle_deg   r2  heap_m"
+        "  column_m  at_rest  sim_s   steps  wall_s  particle_steps_s"
     )
     for name, micro in sets.items():
         t0 = time.perf_counter()
@@ -98,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
         h = res.heap
         print(
             f"{name:26} {micro.mu:4.2f} {micro.mu_r:6.3f} {micro.cohesion / 1e3:8.1f} |"
-            f" {h.angle_deg:9.1f} {h.r2:5.2f} {h.height_m:7.3f} {res.column_height_m:9.3f}"
+            f" {res.status:>8} {h.angle_deg:10.1f} {h.r2:4.2f} {h.height_m:7.3f}"
+            f" {res.column_height_m:9.3f}"
             f"  {str(res.at_rest):>7} {res.sim_time_s:6.2f} {res.steps:7d} {wall:7.1f}"
             f"  {rate:.2e}",
             flush=True,

@@ -42,12 +42,20 @@ def test_heap_profile_recovers_a_cone_slope(angle: float) -> None:
     assert prof.surface_m[prof.flank].min() >= 0.15 * prof.height_m - 1e-12
 
 
-def test_heap_profile_refuses_a_flat_layer() -> None:
-    g = np.arange(0.0, 1.0, 0.02)
+def test_heap_profile_calls_a_flat_layer_a_layer_and_a_block_flankless() -> None:
+    r = 0.01
+    g = np.arange(0.0, 1.0, 2.0 * r)
     xx, yy = np.meshgrid(g, g)
-    x = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, 0.01)], axis=1)
-    with pytest.raises(ValueError, match="rings on its flank"):
-        heap_profile(x, np.full(len(x), 0.01), axis=(0.5, 0.5))
+    layer = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, r)], axis=1)
+    prof = heap_profile(layer, np.full(len(layer), r), axis=(0.5, 0.5))
+    assert (prof.status, prof.angle_deg) == ("layer", 0.0)
+    # a square block 0.2 m tall (a column that stood): vertical faces, no flank
+    gb = np.arange(0.4, 0.6, 2.0 * r)
+    bx, by, bz = np.meshgrid(gb, gb, np.arange(r, 0.2, 2.0 * r))
+    block = np.stack([bx.ravel(), by.ravel(), bz.ravel()], axis=1)
+    prof = heap_profile(block, np.full(len(block), r), axis=(0.5, 0.5))
+    assert prof.status == "no flank"
+    assert np.isnan(prof.angle_deg)
 
 
 @pytest.mark.parametrize(
@@ -82,10 +90,12 @@ def test_rolling_resistance_makes_a_heap_where_spheres_roll_flat() -> None:
         assert res.n_outside == 0  # the rim keeps every grain on the floor
         assert res.n_particles == 500
         assert res.column_height_m > 4.0 * d  # a column stood before the release
-    assert rolling.heap.height_m < 2.5 * d  # spread into a layer a grain or two thick
-    assert rolling.angle_deg < 5.0
+    assert rolling.status == "layer"  # spread into a layer a grain or two thick
+    assert rolling.heap.height_m < 2.5 * d
+    assert rolling.angle_deg == 0.0
     assert not rolling.at_rest  # rolling spheres on a flat floor do not stop
     assert resisting.at_rest
+    assert resisting.status == "heap"
     assert 15.0 < resisting.angle_deg < 40.0
     assert resisting.heap.height_m > 0.5 * resisting.column_height_m
     assert resisting.heap.r2 > 0.8

@@ -25,7 +25,14 @@ Protocol (one micro-parameter set):
 rings one mean diameter wide, takes each ring's surface as the highest grain top in it, and
 fits a straight line h(rho) to the rings whose surface lies between ``band`` fractions of the
 heap's height (the flank, without the rounded summit and the toe). The angle of repose is
-atan(-dh/drho).
+atan(-dh/drho). Two outcomes have no flank to fit, and the result says which:
+
+- ``layer``: the grains spread into a layer at most ``LAYER_DIAMETERS`` mean diameters high
+  (frictionless spheres, or spheres that roll freely): angle 0;
+- ``standing``: the released column stands as it was (at least ``STANDING_FRACTION`` of its
+  height, no flank), its cohesion holding a vertical face, as a cohesive soil does below
+  Rankine's critical height H_c = (4 c / gamma) tan(45 deg + phi / 2) (several metres for the
+  Table I soils): no angle of repose at this scale (NaN).
 """
 
 from __future__ import annotations
@@ -40,6 +47,9 @@ import numpy as np
 from .packing import deposit, lattice_particles, open_box, settle
 from .params import MicroParams, ParticleSpec
 from .solver import Body, DemSolver, SolverSettings, resolve_device
+
+LAYER_DIAMETERS = 2.5  # a heap no taller than this (mean diameters) is a layer: angle 0
+STANDING_FRACTION = 0.9  # a released column this tall or taller, without a flank, stands
 
 
 @dataclass(frozen=True)
@@ -125,8 +135,13 @@ class ReposeSettings:
 
 @dataclass(frozen=True)
 class HeapProfile:
-    """A heap's surface by rings about its axis and the straight-line fit of its flank."""
+    """A heap's surface by rings about its axis and the straight-line fit of its flank.
 
+    status: ``heap`` (the flank fit), ``layer`` (no taller than ``LAYER_DIAMETERS`` mean
+    diameters: angle 0) or ``no flank`` (fewer than three rings between the band's fractions
+    of the height, as a standing column has: angle NaN)."""
+
+    status: str
     angle_deg: float  # atan(-slope) of the flank fit
     height_m: float  # the highest grain top above the floor
     radius_m: float  # the ring holding the outermost grain's top (its outer edge)
@@ -147,7 +162,8 @@ def heap_profile(
     """The surface h(rho) of a heap of spheres about the vertical ``axis`` (x, y) and the angle
     of repose from a least-squares line over its flank (the rings whose surface lies between
     ``band`` fractions of the heap's height; module docstring). ``ring`` defaults to one mean
-    diameter. Raises ValueError when fewer than three rings lie on the flank."""
+    diameter. A heap no taller than ``LAYER_DIAMETERS`` mean diameters is a ``layer`` (angle
+    0); one with fewer than three rings on its flank has ``no flank`` (angle NaN)."""
     x = np.asarray(positions, dtype=np.float64)
     r = np.asarray(radii, dtype=np.float64)
     if x.ndim != 2 or x.shape != (r.size, 3) or r.size == 0:
@@ -165,20 +181,21 @@ def heap_profile(
     height = float(np.nanmax(surface))
     lo, hi = band
     flank = np.isfinite(surface) & (surface >= lo * height) & (surface <= hi * height)
+    radius = float(n_rings * w)
+    if height <= LAYER_DIAMETERS * 2.0 * float(r.mean()):
+        return HeapProfile("layer", 0.0, height, radius, centres, surface, flank, math.nan)
     if flank.sum() < 3:
-        raise ValueError(
-            f"heap of height {height:.4f} m: only {int(flank.sum())} rings on its flank "
-            f"({lo:g}-{hi:g} of the height); too few grains or too flat a heap to fit"
-        )
+        return HeapProfile("no flank", math.nan, height, radius, centres, surface, flank, math.nan)
     slope, intercept = np.polyfit(centres[flank], surface[flank], 1)
     fit = slope * centres[flank] + intercept
     resid = surface[flank] - fit
     ss_tot = float(((surface[flank] - surface[flank].mean()) ** 2).sum())
     r2 = 1.0 - float((resid**2).sum()) / ss_tot if ss_tot > 0.0 else 1.0
     return HeapProfile(
+        status="heap",
         angle_deg=math.degrees(math.atan(max(-float(slope), 0.0))),
         height_m=height,
-        radius_m=float((n_rings) * w),
+        radius_m=radius,
         rho_m=centres,
         surface_m=surface,
         flank=flank,
@@ -188,8 +205,10 @@ def heap_profile(
 
 @dataclass
 class ReposeResult:
-    """One released column: its heap and the run's figures."""
+    """One released column: its heap and the run's figures. ``status``: the heap's, or
+    ``standing`` where a column without a flank kept ``STANDING_FRACTION`` of its height."""
 
+    status: str
     heap: HeapProfile
     micro: MicroParams
     column_height_m: float  # the settled column's top above the floor
@@ -209,6 +228,7 @@ class ReposeResult:
 
     def summary(self) -> dict[str, Any]:
         return {
+            "status": self.status,
             "angle_deg": self.heap.angle_deg,
             "r2": self.heap.r2,
             "heap_height_m": self.heap.height_m,
@@ -272,7 +292,11 @@ def repose_test(
     xe = sv.positions()
     outside = (xe[:, 0] < 0.0) | (xe[:, 0] > s.floor) | (xe[:, 1] < 0.0) | (xe[:, 1] > s.floor)
     heap = heap_profile(xe, sv.radii, (c, c), floor_z=0.0, band=s.band)
+    status = heap.status
+    if status == "no flank" and heap.height_m >= STANDING_FRACTION * column_height:
+        status = "standing"
     return ReposeResult(
+        status=status,
         heap=heap,
         micro=micro,
         column_height_m=column_height,
