@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import warp as wp  # noqa: E402
 
 from gspknn.dem import MicroParams  # noqa: E402
-from gspknn.dem.repose import ReposeSettings, repose_test  # noqa: E402
+from gspknn.dem.repose import ReposeRig, ReposeSettings  # noqa: E402
 from gspknn.dem.solver import resolve_device  # noqa: E402
 
 BASE = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=0.0)
@@ -90,9 +90,17 @@ def main(argv: list[str] | None = None) -> int:
         "set                         mu   mu_r  coh_kPa |   status  angle_deg   r2  heap_m"
         "  column_m  at_rest  sim_s   steps  wall_s  particle_steps_s"
     )
+    rig = None  # one column for the sets of one stiffness and damping
     for name, micro in sets.items():
         t0 = time.perf_counter()
-        res = repose_test(micro, s, seed=args.seed, device=device)
+        elastic = micro.replace(mu=0.0, mu_r=0.0, cohesion=0.0)
+        if rig is None or rig.micro.replace(mu=0.0, mu_r=0.0, cohesion=0.0) != elastic:
+            rig = ReposeRig(micro, s, seed=args.seed, device=device)
+            print(
+                f"  column: {rig.settle_time:.2f} simulated s, {rig.settle_wall_time:.1f} wall s",
+                flush=True,
+            )
+        res = rig.release(micro)
         wall = time.perf_counter() - t0
         rate = res.n_particles * res.steps * s.solver.substeps / res.wall_time_s
         h = res.heap

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gspknn.dem import MicroParams
-from gspknn.dem.repose import ReposeSettings, heap_profile, repose_test
+from gspknn.dem.repose import ReposeRig, ReposeSettings, heap_profile
 
 BASE = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.0, cohesion=0.0)
 
@@ -83,8 +83,9 @@ def test_rolling_resistance_makes_a_heap_where_spheres_roll_flat() -> None:
     """Spheres with sliding friction but no rolling resistance cannot stand in a heap on a
     flat floor (they roll away: Zhou et al. 2002); rolling resistance, the stand-in for angular
     grains, keeps a heap of a finite slope, at rest."""
-    rolling = repose_test(BASE, ReposeSettings.quick(rest_max_time=1.0), seed=1, device="cpu")
-    resisting = repose_test(BASE.replace(mu_r=0.3), ReposeSettings.quick(), seed=1, device="cpu")
+    rig = ReposeRig(BASE, ReposeSettings.quick(), seed=1, device="cpu")
+    rolling = rig.release(rest_max_time=0.5)  # long enough to spread, not to stop
+    resisting = rig.release(BASE.replace(mu_r=0.3))  # the same column
     d = 2.0 * 0.02
     for res in (rolling, resisting):
         assert res.n_outside == 0  # the rim keeps every grain on the floor

@@ -22,7 +22,14 @@ from .plate import (
     bekker_fit,
     plate_sinkage_campaign,
 )
-from .repose import HeapProfile, ReposeResult, ReposeSettings, heap_profile, repose_test
+from .repose import (
+    HeapProfile,
+    ReposeResult,
+    ReposeRig,
+    ReposeSettings,
+    heap_profile,
+    repose_test,
+)
 from .shear import (
     CampaignResult,
     ShearResult,
@@ -63,6 +70,7 @@ __all__ = [
     "PlateRig",
     "PlateSettings",
     "ReposeResult",
+    "ReposeRig",
     "ReposeSettings",
     "ShearResult",
     "ShearRig",

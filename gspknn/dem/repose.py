@@ -244,69 +244,109 @@ class ReposeResult:
         }
 
 
+class ReposeRig:
+    """A settled column of grains on its floor, reusable for several releases (the column is
+    deposited once, with ``micro``'s stiffness and damping, and each release starts from it)."""
+
+    WALLS = ("col_x0", "col_x1", "col_y0", "col_y1")
+
+    def __init__(
+        self,
+        micro: MicroParams,
+        settings: ReposeSettings | None = None,
+        seed: int = 0,
+        device: str | None = "auto",
+    ):
+        self.micro = micro
+        self.s = s = settings or ReposeSettings()
+        self.device = resolve_device(device)
+        spec = s.particle
+        rng = np.random.default_rng(seed)
+        self.axis = (0.5 * s.floor, 0.5 * s.floor)
+        c, a = self.axis[0], 0.5 * s.column
+        x, r = lattice_particles(
+            (c - a, c - a, 0.0), (c + a, c + a, np.inf), spec, s.n_particles, rng
+        )
+        top = float((x[:, 2] + r).max())
+        self.thickness = t = 2.0 * spec.r_max
+        bodies = open_box(s.floor, s.floor, s.rim_height, t, mu=0.0)
+        bodies[0] = replace(bodies[0], mu=None, mu_r=None)  # rough floor: the grains' own values
+        hz = 0.5 * (top + 2.0 * t)
+        half = a + t
+        bodies += [
+            Body("box", (c - a - 0.5 * t, c, hz), (0.5 * t, half, hz), mu=0.0, name="col_x0"),
+            Body("box", (c + a + 0.5 * t, c, hz), (0.5 * t, half, hz), mu=0.0, name="col_x1"),
+            Body("box", (c, c - a - 0.5 * t, hz), (half, 0.5 * t, hz), mu=0.0, name="col_y0"),
+            Body("box", (c, c + a + 0.5 * t, hz), (half, 0.5 * t, hz), mu=0.0, name="col_y1"),
+        ]
+        prep = micro.replace(mu=s.prep_friction, mu_r=0.0, cohesion=0.0)
+        domain = ((0.0, 0.0, 0.0), (s.floor, s.floor, top))
+        t0 = time.perf_counter()
+        self.solver = DemSolver(
+            x, r, spec.density, prep, bodies, s.solver, self.device, domain=domain
+        )
+        self.settle_time = deposit(self.solver, top, s.settle_max_time, s.settle_rms_speed)
+        self.settle_wall_time = time.perf_counter() - t0
+        xs = self.solver.positions()
+        self.column_height = float((xs[:, 2] + self.solver.radii).max())
+        self.snapshot = self.solver.snapshot()
+
+    def release(
+        self, micro: MicroParams | None = None, rest_max_time: float | None = None
+    ) -> ReposeResult:
+        """Lift the column's walls with the grains at ``micro`` (default: the rig's) and
+        measure the heap once they are at rest, or ``rest_max_time`` (default: the settings')
+        after the walls are clear (module docstring)."""
+        s, sv = self.s, self.solver
+        micro = self.micro if micro is None else micro
+        rest = s.rest_max_time if rest_max_time is None else float(rest_max_time)
+        if not (math.isfinite(rest) and rest > 0.0):
+            raise ValueError(f"repose test: rest_max_time must be positive, got {rest}")
+        t_wall = time.perf_counter()
+        sv.restore(self.snapshot)
+        sv.set_micro(micro)
+        steps0, time0 = sv.n_steps, sv.time
+        for w in self.WALLS:
+            sv.set_body_velocity(w, velocity=(0.0, 0.0, s.lift_speed))
+        sv.advance((self.column_height + 2.0 * self.thickness) / s.lift_speed)
+        for w in self.WALLS:
+            sv.set_body_velocity(w, velocity=(0.0, 0.0, 0.0))
+        settle(sv, rest, rms_speed_tol=s.rest_rms_speed)
+        v = sv.velocities()
+        rms = math.sqrt(float((v * v).sum(1).mean()))
+        xe = sv.positions()
+        off = (xe[:, 0] < 0.0) | (xe[:, 0] > s.floor) | (xe[:, 1] < 0.0) | (xe[:, 1] > s.floor)
+        heap = heap_profile(xe, sv.radii, self.axis, floor_z=0.0, band=s.band)
+        status = heap.status
+        if status == "no flank" and heap.height_m >= STANDING_FRACTION * self.column_height:
+            status = "standing"
+        return ReposeResult(
+            status=status,
+            heap=heap,
+            micro=micro,
+            column_height_m=self.column_height,
+            at_rest=rms < s.rest_rms_speed,
+            rms_speed=rms,
+            sim_time_s=sv.time - time0,
+            settle_time_s=self.settle_time,
+            n_particles=sv.n,
+            n_outside=int(off.sum()),
+            dt_s=sv.dt,
+            steps=sv.n_steps - steps0,
+            wall_time_s=time.perf_counter() - t_wall,
+        )
+
+
 def repose_test(
     micro: MicroParams,
     settings: ReposeSettings | None = None,
     seed: int = 0,
     device: str | None = "auto",
 ) -> ReposeResult:
-    """Release a settled column of grains with the micro-parameters ``micro`` onto a rough
-    floor and measure the heap's angle of repose (module docstring)."""
-    s = settings or ReposeSettings()
-    dev = resolve_device(device)
-    spec = s.particle
-    rng = np.random.default_rng(seed)
-    c = 0.5 * s.floor
-    a = 0.5 * s.column
-    x, r = lattice_particles((c - a, c - a, 0.0), (c + a, c + a, np.inf), spec, s.n_particles, rng)
-    top = float((x[:, 2] + r).max())
-    t = 2.0 * spec.r_max
-    bodies = open_box(s.floor, s.floor, s.rim_height, t, mu=0.0)
-    bodies[0] = replace(bodies[0], mu=None, mu_r=None)  # rough floor: the grains' own values
-    hz = 0.5 * (top + 2.0 * t)
-    half_len = a + t
-    bodies += [
-        Body("box", (c - a - 0.5 * t, c, hz), (0.5 * t, half_len, hz), mu=0.0, name="col_x0"),
-        Body("box", (c + a + 0.5 * t, c, hz), (0.5 * t, half_len, hz), mu=0.0, name="col_x1"),
-        Body("box", (c, c - a - 0.5 * t, hz), (half_len, 0.5 * t, hz), mu=0.0, name="col_y0"),
-        Body("box", (c, c + a + 0.5 * t, hz), (half_len, 0.5 * t, hz), mu=0.0, name="col_y1"),
-    ]
-    walls = ["col_x0", "col_x1", "col_y0", "col_y1"]
-    prep = micro.replace(mu=s.prep_friction, mu_r=0.0, cohesion=0.0)
-    t0 = time.perf_counter()
-    domain = ((0.0, 0.0, 0.0), (s.floor, s.floor, top))
-    sv = DemSolver(x, r, spec.density, prep, bodies, s.solver, dev, domain=domain)
-    settle_time = deposit(sv, top, s.settle_max_time, s.settle_rms_speed)
-    xs = sv.positions()
-    column_height = float((xs[:, 2] + sv.radii).max())
-    sv.set_micro(micro)
-    steps0, t_lift0 = sv.n_steps, sv.time
-    for w in walls:
-        sv.set_body_velocity(w, velocity=(0.0, 0.0, s.lift_speed))
-    sv.advance((column_height + 2.0 * t) / s.lift_speed)
-    for w in walls:
-        sv.set_body_velocity(w, velocity=(0.0, 0.0, 0.0))
-    settle(sv, s.rest_max_time, rms_speed_tol=s.rest_rms_speed)
-    v = sv.velocities()
-    rms = math.sqrt(float((v * v).sum(1).mean()))
-    xe = sv.positions()
-    outside = (xe[:, 0] < 0.0) | (xe[:, 0] > s.floor) | (xe[:, 1] < 0.0) | (xe[:, 1] > s.floor)
-    heap = heap_profile(xe, sv.radii, (c, c), floor_z=0.0, band=s.band)
-    status = heap.status
-    if status == "no flank" and heap.height_m >= STANDING_FRACTION * column_height:
-        status = "standing"
-    return ReposeResult(
-        status=status,
-        heap=heap,
-        micro=micro,
-        column_height_m=column_height,
-        at_rest=rms < s.rest_rms_speed,
-        rms_speed=rms,
-        sim_time_s=sv.time - t_lift0,
-        settle_time_s=settle_time,
-        n_particles=sv.n,
-        n_outside=int(outside.sum()),
-        dt_s=sv.dt,
-        steps=sv.n_steps - steps0,
-        wall_time_s=time.perf_counter() - t0,
-    )
+    """Settle a column of grains, release it with the micro-parameters ``micro`` onto a rough
+    floor and measure the heap's angle of repose (module docstring); ``wall_time_s`` includes
+    the column's deposition."""
+    rig = ReposeRig(micro, settings, seed, device)
+    res = rig.release()
+    res.wall_time_s += rig.settle_wall_time
+    return res
