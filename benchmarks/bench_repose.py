@@ -93,8 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     rig = None  # one column for the sets of one stiffness and damping
     for name, micro in sets.items():
         t0 = time.perf_counter()
-        elastic = micro.replace(mu=0.0, mu_r=0.0, cohesion=0.0)
-        if rig is None or rig.micro.replace(mu=0.0, mu_r=0.0, cohesion=0.0) != elastic:
+        elastic = (micro.kn, micro.ks, micro.bn, micro.bs)
+        if rig is None or (rig.micro.kn, rig.micro.ks, rig.micro.bn, rig.micro.bs) != elastic:
             rig = ReposeRig(micro, s, seed=args.seed, device=device)
             print(
                 f"  column: {rig.settle_time:.2f} simulated s, {rig.settle_wall_time:.1f} wall s",

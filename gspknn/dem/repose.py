@@ -142,7 +142,7 @@ class HeapProfile:
     of the height, as a standing column has: angle NaN)."""
 
     status: str
-    angle_deg: float  # atan(-slope) of the flank fit
+    angle_deg: float  # atan(-slope) of the flank fit (signed)
     height_m: float  # the highest grain top above the floor
     radius_m: float  # the ring holding the outermost grain's top (its outer edge)
     rho_m: np.ndarray  # ring centres
@@ -193,7 +193,7 @@ def heap_profile(
     r2 = 1.0 - float((resid**2).sum()) / ss_tot if ss_tot > 0.0 else 1.0
     return HeapProfile(
         status="heap",
-        angle_deg=math.degrees(math.atan(max(-float(slope), 0.0))),
+        angle_deg=math.degrees(math.atan(-float(slope))),  # negative: the flank rises outward
         height_m=height,
         radius_m=radius,
         rho_m=centres,
@@ -225,23 +225,6 @@ class ReposeResult:
     @property
     def angle_deg(self) -> float:
         return self.heap.angle_deg
-
-    def summary(self) -> dict[str, Any]:
-        return {
-            "status": self.status,
-            "angle_deg": self.heap.angle_deg,
-            "r2": self.heap.r2,
-            "heap_height_m": self.heap.height_m,
-            "heap_radius_m": self.heap.radius_m,
-            "column_height_m": self.column_height_m,
-            "at_rest": self.at_rest,
-            "rms_speed": self.rms_speed,
-            "sim_time_s": self.sim_time_s,
-            "n_particles": self.n_particles,
-            "steps": self.steps,
-            "wall_time_s": self.wall_time_s,
-            **{f"micro_{k}": v for k, v in self.micro.to_dict().items()},
-        }
 
 
 class ReposeRig:
