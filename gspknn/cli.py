@@ -486,12 +486,15 @@ def _read_datasets(pairs: list[tuple[str, Path]]) -> dict[str, Any]:
     return out
 
 
-def _evaluation_params(args: argparse.Namespace) -> tuple[dict, dict]:
+def _evaluation_params(args: argparse.Namespace, fits: bool = False) -> tuple[dict, dict]:
+    """The validated evaluation and models sections; a command that ``fits`` models also sets
+    torch's threads (the others never load torch)."""
     ev = validate_section("evaluation", args.params.get("evaluation", {}))
     models = validate_section("models", args.params.get("models", {}))
-    import torch
+    if fits:
+        import torch
 
-    torch.set_num_threads(ev["threads"])
+        torch.set_num_threads(ev["threads"])
     return ev, models
 
 
@@ -531,7 +534,7 @@ def run_experiment(args: argparse.Namespace) -> None:
     from gspknn.evaluation import experiments as ex
     from gspknn.io import frame_id, write_parquet
 
-    ev, models = _evaluation_params(args)
+    ev, models = _evaluation_params(args, fits=True)
     tracking = validate_section("tracking", args.tracking)
     data = _read_datasets(args.dataset)
     train = {k: v for k, v in data.items() if not k.startswith("val_")}
@@ -628,7 +631,7 @@ def run_mobility_map(args: argparse.Namespace) -> None:
     from gspknn.terrain import terrain_from_frame
     from gspknn.tracking import tracked_run
 
-    ev, models = _evaluation_params(args)
+    ev, models = _evaluation_params(args, fits=True)
     tracking = validate_section("tracking", args.tracking)
     name, _ = args.dataset
     dataset = _read_datasets([args.dataset])[name]

@@ -37,13 +37,10 @@ import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from scipy.stats import norm
-from sklearn.base import BaseEstimator
-from sklearn.model_selection import KFold
 
 from gspknn.evaluation.metrics import (
     class_accuracy,
@@ -55,7 +52,9 @@ from gspknn.evaluation.metrics import (
     pearson_r,
     speed_classes,
 )
-from gspknn.models import make_model
+
+if TYPE_CHECKING:
+    from sklearn.base import BaseEstimator
 
 log = logging.getLogger(__name__)
 
@@ -106,7 +105,7 @@ MODEL_LABELS = {
 METHOD_LABELS = {"random": "Random sampling", "lhs": "LHS", "gaussian": "Gaussian sampling"}
 _METRICS = ("R", "MAPE_pct", "MSE", "P")
 
-OnFit = Callable[["FitRecord", BaseEstimator], None]
+OnFit = Callable[["FitRecord", "BaseEstimator"], None]
 
 
 # --------------------------------------------------------------------------------------------
@@ -273,6 +272,8 @@ def fit_predict(
     seed: int,
 ) -> FitResult:
     """Fit ``make_model(model_name, random_state=seed, **model_params)`` and predict ``X_test``."""
+    from gspknn.models import make_model  # sklearn and torch: only the jobs that fit load them
+
     model = make_model(model_name, random_state=seed, **dict(model_params))
     # writable float64 copies: pandas' copy-on-write arrays are read-only, which torch warns on
     X_train, y_train = np.array(X_train, dtype=np.float64), np.array(y_train, dtype=np.float64)
@@ -534,6 +535,8 @@ def _cv_splits(df: pd.DataFrame, folds: int, seed: int, design: str) -> list[_Sp
     if len(df) < folds:
         raise ValueError(f"design {design}: {len(df)} usable terrains for {folds}-fold CV")
     s = _subseed(seed, "cv", design)
+    from sklearn.model_selection import KFold
+
     kf = KFold(n_splits=folds, shuffle=True, random_state=s)
     return [
         _Split(f"fold {i}", i, df.iloc[tr], df.iloc[te], _subseed(s, i))
@@ -653,6 +656,8 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
         raise ValueError(f"need 0 <= k <= n and n >= 1, got k={k}, n={n}")
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    from scipy.stats import norm
+
     z = float(norm.ppf(0.5 + confidence / 2))
     p = k / n
     denom = 1 + z * z / n

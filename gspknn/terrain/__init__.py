@@ -23,13 +23,6 @@ from gspknn.terrain.raster import (
     read_geotiff_pair,
 )
 from gspknn.terrain.slope import horn_slope_deg
-from gspknn.terrain.synthetic import (
-    correlated_field,
-    draw_soil_parameters,
-    scale_relief,
-    soil_zones,
-    spectral_surface,
-)
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +65,9 @@ def _rng(seed: int, stream: int) -> np.random.Generator:
 
 
 def _synthetic_grid(p: dict[str, Any], seed: int) -> tuple[NDArray, GridGeometry]:
+    # scipy.stats and ndimage load here, not with the package (jobs that read a map skip them)
+    from gspknn.terrain.synthetic import scale_relief, spectral_surface
+
     rows, cols, h = p["rows"], p["cols"], p["cell_size_m"]
     x0, y0 = p["origin_xy"]
     geom = GridGeometry(rows, cols, Affine(h, 0.0, x0, 0.0, -h, y0), p["crs"])
@@ -83,6 +79,8 @@ def _synthetic_grid(p: dict[str, Any], seed: int) -> tuple[NDArray, GridGeometry
 
 def build_terrain(params: dict[str, Any], soil_table: pd.DataFrame, seed: int) -> TerrainMap:
     """Build the map for ``params`` (the validated ``terrain`` config section)."""
+    from gspknn.terrain.synthetic import correlated_field, draw_soil_parameters, soil_zones
+
     source = params["source"]
     table_ids = soil_table["soil_id"].to_numpy()
     if source == "synthetic":
