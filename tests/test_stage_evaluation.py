@@ -111,3 +111,26 @@ def test_table5_needs_validation_sets_and_datasets_are_checked(tmp_path, capsys)
     assert main(args) == EXIT_BAD_INPUT
     assert "not a co-simulation dataset" in capsys.readouterr().err
     assert not (tmp_path / "t3.parquet").exists()
+
+
+def test_plot_job_loads_no_model_library(tmp_path) -> None:
+    """A job that only draws from results (here Fig. 5 from a dataset) never loads torch,
+    scikit-learn or scipy.stats: their imports cost a figure, table or report job 2-5 s."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "gs_30.parquet"
+    synthetic_design("gs_30", synthetic_sequence("gaussian", 30, 1), 30).to_parquet(path)
+    out_png = tmp_path / "fig5.png"
+    code = (
+        "import sys\n"
+        "from gspknn.cli import main\n"
+        f"rc = main(['plot', '--figure', 'fig5', '--input', {str(path)!r},"
+        f" '--params', {PARAMS!r}, '--seed', '1', '--out', {str(out_png)!r}])\n"
+        "loaded = {m.split('.')[0] for m in sys.modules} & {'torch', 'sklearn', 'mlflow'}\n"
+        "print(rc, sorted(loaded), 'scipy.stats' in sys.modules)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split("\n")[-2] == "0 [] False", res.stdout + res.stderr
+    assert out_png.read_bytes()[:4] == b"\x89PNG"
