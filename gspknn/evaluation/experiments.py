@@ -532,11 +532,11 @@ def table2(
 # Tables III and IV: k-fold cross-validation, and held-out scoring
 # --------------------------------------------------------------------------------------------
 def _cv_splits(df: pd.DataFrame, folds: int, seed: int, design: str) -> list[_Split]:
+    from sklearn.model_selection import KFold
+
     if len(df) < folds:
         raise ValueError(f"design {design}: {len(df)} usable terrains for {folds}-fold CV")
     s = _subseed(seed, "cv", design)
-    from sklearn.model_selection import KFold
-
     kf = KFold(n_splits=folds, shuffle=True, random_state=s)
     return [
         _Split(f"fold {i}", i, df.iloc[tr], df.iloc[te], _subseed(s, i))
