@@ -11,16 +11,18 @@ from typing import Any
 # Seconds per co-simulation job (process start included) when no earlier run has been timed:
 # the mean of the 2180 Bekker-Wong jobs of the default campaign (`snakemake -j2` on the
 # project's 2-core CPU machine, 2026-12-18, code of 364e3f8: no SciPy or pandas in a job,
-# Snakemake's own scheduling beside; the median was 1.78 s); rigid as measured under load
-# before those imports went (README, Performance); dem is the default fidelity's warm-started
-# run (4 simulated s at 107 wall s per simulated second plus 28 s of bed settling).
+# Snakemake's own scheduling beside; the median was 1.78 s); rigid: one job measured under load
+# before those imports went (2026-12-14, 67d5808; not remeasured); dem is the default
+# fidelity's warm-started run (4 simulated s at 107 wall s per simulated second plus 28 s of
+# bed settling).
 DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 460.0}
 # Seconds per direct shear test (three pressures) when none has been timed, and the DEM step
 # (fraction of the critical step) they were measured at; a test's time is inversely
 # proportional to the step (the 80 sets at 1.0 took 0.51 of their time at 0.5, 2026-12-17).
 # default: the mean of the default campaign's first 39 jobs (inertial number 4e-3, beside the
-# co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3); quick: the quick
-# preset's (README, Performance).
+# co-simulations; 69 s median two at a time with nothing else, 130 s at 2e-3); quick: set on
+# 2026-12-15 (be20340) against the quick preset's 7.1 s campaign in ``bench_shear.py``
+# (docs/performance_history.md), which leaves out a job's process start.
 DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
 # The part of a test's job time (at one step throughout) that scales with the solver's step,
 # the bed's deposit (and the few seconds of process start and bed generation, which do not
