@@ -17,6 +17,10 @@ confinement rather than the calibration's.
 packing's part from the shear phase's. The table's solid fraction is the sample's after
 consolidation at the largest pressure.
 
+``c_ult`` and ``phi_ult`` fit the ultimate strength, the mean over the last fifth of the
+travel (``ShearSettings.residual_fraction``); ``--shear-strain`` sets the travel as a fraction
+of the box length (0.1 by default, records as dense as the preset's).
+
 ``--radius`` shears finer (or coarser) grains in the same box (the grain count scaled by the
 cube of the size ratio, as ``config/hifi.yaml`` does); with ``--similar`` the micro-parameters
 are scaled with the size (``gspknn.dem.scale_to_radius``), a test of whether a calibration
@@ -67,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         help="settle at this step, consolidate and shear at --dt-fraction's",
     )
     p.add_argument("--pressures", type=float, nargs="+", default=[25.0, 50.0, 100.0], help="kPa")
+    p.add_argument(
+        "--shear-strain", type=float, default=None, help="travel / box length (default 0.1)"
+    )
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides (JSON)")
     p.add_argument("--radius", type=float, default=None, help="m, grain radius (same box)")
     p.add_argument("--similar", action="store_true", help="scale the micro-parameters too")
@@ -87,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     wp.init()
     device = resolve_device(args.device)
     base = ShearSettings.quick() if args.preset == "quick" else ShearSettings()
+    if args.shear_strain is not None:  # records as dense along the travel as the preset's
+        n = round(base.n_records * args.shear_strain / base.shear_strain)
+        base = dataclasses.replace(base, shear_strain=args.shear_strain, n_records=n)
     if args.radius is not None:
         ratio = args.radius / base.radius
         if args.similar:
@@ -97,8 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"device {device} ({wp.get_device(device).name}); preset {args.preset}; micro {micro}")
     print(f"pressures {args.pressures} kPa")
     print(
-        "scale  inertial_no  dt_frac  n_particles  c_kpa   phi_deg  r2      wall_s  dt_s"
-        "      solid_fraction  per_pressure_s"
+        "scale  inertial_no  dt_frac  n_particles  c_kpa   phi_deg  r2      c_ult   phi_ult"
+        "  wall_s  dt_s      solid_fraction  per_pressure_s"
     )
     rates = args.inertial_number or [base.inertial_number]
     fractions = args.dt_fraction or [base.solver.dt_fraction]
@@ -116,12 +126,14 @@ def main(argv: list[str] | None = None) -> int:
             prep = dataclasses.replace(s.solver, dt_fraction=args.prep_dt_fraction)
             s = dataclasses.replace(s, solver=prep, shear_dt_fraction=frac)
         t0 = time.perf_counter()
-        c, phi, r2, results = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
+        res = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
         wall = time.perf_counter() - t0
+        c, phi, r2, results = res
+        c_u, phi_u, _ = res.residual()
         per = [r.wall_time_s for r in results]
         print(
             f"{k:5.2f}  {inertial:11.3g}  {frac:7.3g}  {results[0].n_particles:11d}"
-            f"  {c:6.2f}  {phi:7.2f}  {r2:.4f}  {wall:6.1f}"
+            f"  {c:6.2f}  {phi:7.2f}  {r2:.4f}  {c_u:6.2f}  {phi_u:7.2f}  {wall:6.1f}"
             f"  {results[0].dt_s:.2e}  {results[-1].packing_fraction:14.4f}"
             f"  {' '.join(f'{t:.1f}' for t in per)}",
             flush=True,

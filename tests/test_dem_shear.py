@@ -10,11 +10,15 @@ import pytest
 
 from gspknn.dem import MicroParams
 from gspknn.dem.shear import (
+    CampaignResult,
+    ShearResult,
     ShearRig,
     ShearSettings,
+    SplitBox,
     mohr_coulomb_fit,
     moving_average,
     shear_campaign,
+    ultimate_strength,
 )
 
 BASE = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=0.0)
@@ -46,6 +50,56 @@ def test_moving_average_and_settings_json_roundtrip() -> None:
         ShearSettings(radius=0.0)
 
 
+def test_ultimate_strength_is_the_plateau_after_the_peak() -> None:
+    # a dense sample's curve: a peak at 10 mm, softening to a plateau from 40 mm on
+    d = np.linspace(0.6e-3, 60e-3, 100)
+    tau = np.where(d < 10e-3, 45e3 * d / 10e-3, 30e3 + 15e3 * np.exp(-(d - 10e-3) / 6e-3))
+    sigma = np.full_like(d, 50e3)
+    t_u, s_u = ultimate_strength(d, tau, sigma, 0.2)
+    assert t_u == pytest.approx(30e3, rel=2e-3) and s_u == 50e3
+    assert ultimate_strength(d, tau, sigma, 1.0)[0] == pytest.approx(tau.mean())
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError):
+            ultimate_strength(d, tau, sigma, bad)
+    with pytest.raises(ValueError, match="residual_fraction"):
+        ShearSettings(residual_fraction=0.0)
+
+
+def test_campaign_residual_fits_the_ultimate_strengths() -> None:
+    def result(sigma: float, tau_peak: float, tau_u: float) -> ShearResult:
+        return ShearResult(sigma, tau_peak, sigma, 0.01, tau_u, sigma, 4e-3, 0.1, 0.6, 0.3,
+                           2500, 1e-5, 1.0, {})  # fmt: skip
+
+    tan_u = math.tan(math.radians(30.0))
+    res = [result(p, 8e3 + p * 0.8, 2e3 + p * tan_u) for p in PRESSURES]
+    c, phi, r2 = CampaignResult(8.0, 38.7, 1.0, res).residual()
+    assert c == pytest.approx(2.0) and phi == pytest.approx(30.0) and r2 == pytest.approx(1.0)
+
+
+def test_the_far_wall_becomes_a_ledge_where_grains_would_fall_out() -> None:
+    # default and quick boxes: the travel opens less than a grain at the far wall, no ledge
+    assert SplitBox(ShearSettings(), 0.1, 0.3, None).ledge == 0.0
+    assert SplitBox(ShearSettings.quick(), 0.1, 0.3, None).ledge == 0.0
+    big = ShearSettings(length=1.2, width=1.2)  # 0.12 m of travel against a 0.048 m wall
+    box = SplitBox(big, 0.1, 0.3, None)
+    assert box.ledge == pytest.approx(0.12)
+    (x, _, _), (hx, _, _) = box.bodies[2].position, box.bodies[2].size  # lower_x1
+    assert x - hx == pytest.approx(1.2) and x + hx == pytest.approx(1.2 + box.t + 0.12)
+
+
+def test_a_long_travel_keeps_every_grain_in_the_box() -> None:
+    # 0.45 of a 0.3 m box: 0.135 m of travel. Without the ledge the far wall's gap opens to
+    # 0.087 m and grains fall out below the floor (5 of 500 at 50 kPa, seed 3, by hand)
+    s = ShearSettings.quick(shear_strain=0.45, n_records=45)
+    rig = ShearRig(BASE, s, seed=3, device="cpu")
+    r = rig.run(50.0e3)
+    x = rig.solver.positions()
+    assert rig.box.ledge == pytest.approx(0.135)
+    assert r.curve["displacement_m"][-1] == pytest.approx(0.135, rel=0.05)
+    assert x[:, 2].min() > 0.0  # none fell below the box's floor
+    assert 0.3 * r.tau_peak_pa < r.tau_residual_pa <= 1.02 * r.tau_peak_pa
+
+
 @pytest.fixture(scope="module")
 def rig() -> ShearRig:
     return ShearRig(BASE, ShearSettings.quick(), seed=3, device="cpu")
@@ -72,6 +126,9 @@ def test_shear_curve_is_complete_and_quasi_static(rig: ShearRig) -> None:
     assert r.inertial_number == pytest.approx(s.inertial_number, rel=0.1)
     assert 0.2 * 50e3 < r.tau_peak_pa < 1.5 * 50e3
     assert 0.55 < r.packing_fraction < 0.68
+    # the dense sample softens past its peak: the end of the travel carries less, not nothing
+    assert 0.5 * r.tau_peak_pa < r.tau_residual_pa <= 1.02 * r.tau_peak_pa
+    assert r.sigma_residual_pa == pytest.approx(50.0e3, rel=0.05)
     frame = r.to_frame()
     assert {"displacement_m", "shear_stress_pa", "normal_stress_pa"} <= set(frame.columns)
 

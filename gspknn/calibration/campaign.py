@@ -24,7 +24,7 @@ from gspknn.calibration.svm import (
 )
 from gspknn.dem import MicroParams
 from gspknn.dem.params import MICRO_NAMES
-from gspknn.dem.shear import ShearSettings, shear_campaign
+from gspknn.dem.shear import CampaignResult, ShearSettings, shear_campaign
 from gspknn.dem.solver import DemError
 
 _STREAM_DESIGN, _STREAM_SHEAR, _STREAM_ROUNDTRIP, _STREAM_REFINE = 31, 32, 33, 34
@@ -78,8 +78,11 @@ def shear_record(
     except DemError as exc:
         nan = float("nan")
         record |= {"c_kpa": nan, "phi_deg": nan, "r2": nan, "status": "failed", "reason": str(exc)}
+        record |= {"c_ultimate_kpa": nan, "phi_ultimate_deg": nan}
         return record, pd.DataFrame()
     record |= {"c_kpa": c, "phi_deg": phi, "r2": r2, "status": "ok", "reason": ""}  # c in kPa
+    c_u, phi_u, _ = CampaignResult(c, phi, r2, results).residual()
+    record |= {"c_ultimate_kpa": c_u, "phi_ultimate_deg": phi_u}
     for p, r in zip(params["pressures_kpa"], results, strict=True):
         record[f"tau_peak_kpa_{p:g}"] = r.tau_peak_pa / 1e3
         record[f"sigma_peak_kpa_{p:g}"] = r.sigma_at_peak_pa / 1e3
@@ -181,6 +184,9 @@ def _shear_soils(
                 "dphi_deg": phi_mean - soil.phi_mean_deg,
                 "c_sd_kpa": float(c.std(ddof=1)) if len(ok) > 1 else nan,
                 "phi_sd_deg": float(phi.std(ddof=1)) if len(ok) > 1 else nan,
+                "phi_ultimate_deg": float(np.mean([r.get("phi_ultimate_deg", nan) for r in ok]))
+                if ok
+                else nan,
                 "n_replicates": len(ok),
                 "r2": min((r["r2"] for r in ok), default=nan),
                 "status": "ok" if ok else "failed",

@@ -38,6 +38,7 @@ from .shear import (
     mohr_coulomb_fit,
     run_shear_test,
     shear_campaign,
+    ultimate_strength,
 )
 from .solver import (
     Body,
@@ -87,4 +88,5 @@ __all__ = [
     "run_shear_test",
     "scale_to_radius",
     "shear_campaign",
+    "ultimate_strength",
 ]

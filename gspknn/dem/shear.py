@@ -111,6 +111,7 @@ class ShearSettings:
     platen_damping_ratio: float = 0.1  # platen dashpot, fraction of critical on the bed estimate
     n_records: int = 100  # points on the tau-displacement curve
     peak_window: int = 5  # records in the moving average used for the peak
+    residual_fraction: float = 0.2  # last part of the travel averaged for the ultimate strength
     side_wall_friction: float = 0.0
     boundary_friction: float | None = None  # bottom and platen; None: particle mu
     prep_friction: float | None = 0.1  # mu while depositing (mu_r = 0); None: the set's own
@@ -133,6 +134,8 @@ class ShearSettings:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.n_particles < 1 or self.n_records < 3 or self.peak_window < 1:
             raise ValueError("n_particles >= 1, n_records >= 3 and peak_window >= 1 required")
+        if not 0.0 < self.residual_fraction <= 1.0:
+            raise ValueError(f"residual_fraction must lie in (0, 1], got {self.residual_fraction}")
         if min(self.length, self.width) < 6.0 * self.radius:
             raise ValueError("the box must be at least three particle diameters wide")
         f = self.shear_dt_fraction
@@ -186,6 +189,8 @@ class ShearResult:
     tau_peak_pa: float
     sigma_at_peak_pa: float
     displacement_at_peak_m: float
+    tau_residual_pa: float  # mean over the last residual_fraction of the travel
+    sigma_residual_pa: float
     inertial_number: float
     shear_velocity_m_s: float
     packing_fraction: float
@@ -215,6 +220,15 @@ class CampaignResult(NamedTuple):
     r2: float
     results: list[ShearResult]
 
+    def residual(self) -> tuple[float, float, float]:
+        """The Mohr-Coulomb fit of the ultimate (end-of-travel) strength: (c kPa, phi deg,
+        R^2). The stresses are on the nominal area, as the peak's are, so phi is that of the
+        overlap too; c is scaled by L / (L - travel) against the overlap's."""
+        c, phi, r2 = mohr_coulomb_fit(
+            [r.sigma_residual_pa for r in self.results], [r.tau_residual_pa for r in self.results]
+        )
+        return c / 1.0e3, phi, r2
+
 
 def mohr_coulomb_fit(sigma: Any, tau_peak: Any) -> tuple[float, float, float]:
     """Least-squares tau = c + sigma tan(phi); returns (c in the units of tau, phi in degrees,
@@ -232,6 +246,19 @@ def mohr_coulomb_fit(sigma: Any, tau_peak: Any) -> tuple[float, float, float]:
     ss_tot = float(((t - t.mean()) ** 2).sum())
     r2 = 1.0 - float((resid**2).sum()) / ss_tot if ss_tot > 0.0 else 1.0
     return float(intercept), float(math.degrees(math.atan(slope))), r2
+
+
+def ultimate_strength(
+    displacement: Any, tau: Any, sigma: Any, fraction: float
+) -> tuple[float, float]:
+    """(tau, sigma_n) averaged over the records of the last ``fraction`` of the travel: the
+    ultimate strength of the test, which is the critical state's where the curve has levelled
+    off (a dense sample past its peak, sheared far enough)."""
+    d = np.asarray(displacement, dtype=np.float64)
+    if d.size == 0 or not 0.0 < fraction <= 1.0:
+        raise ValueError("a non-empty curve and a fraction in (0, 1] are needed")
+    tail = d >= (1.0 - fraction) * d[-1]
+    return float(np.mean(np.asarray(tau)[tail])), float(np.mean(np.asarray(sigma)[tail]))
 
 
 def moving_average(y: np.ndarray, window: int) -> np.ndarray:
@@ -253,6 +280,12 @@ class SplitBox:
     def __init__(self, s: ShearSettings, z_split: float, z_top: float, boundary_mu: float | None):
         self.L, self.W = s.length, s.width
         self.t = 2.0 * s.particle.r_max
+        # Beyond one wall thickness of travel the upper frame's grains overhang an open gap at
+        # the lower frame's far wall; once it is a grain wide they fall out, so there the wall
+        # becomes a frictionless ledge as long as the travel (larger boxes at the default
+        # strain). Short of that the wall's edge carries them (default and quick boxes).
+        travel = s.shear_strain * s.length
+        self.ledge = travel if travel - self.t >= 2.0 * s.particle.r_min else 0.0
         self.clear = 0.1 * s.particle.r_min
         self.z_split, self.z_top = z_split, z_top
         self.offset = 0.0
@@ -289,10 +322,10 @@ class SplitBox:
         cl, hl = 0.5 * (zl0 + zl1), 0.5 * (zl1 - zl0)
         cu, hu = 0.5 * (zu0 + zu1), 0.5 * (zu1 - zu0)
         out = []
-        for c, h, dx in ((cl, hl, 0.0), (cu, hu, o)):
+        for c, h, dx, e in ((cl, hl, 0.0, self.ledge), (cu, hu, o, 0.0)):
             out += [
                 ((-0.5 * t + dx, 0.5 * W, c), (0.5 * t, 0.5 * W + t, h)),
-                ((L + 0.5 * t + dx, 0.5 * W, c), (0.5 * t, 0.5 * W + t, h)),
+                ((L + 0.5 * (t + e) + dx, 0.5 * W, c), (0.5 * (t + e), 0.5 * W + t, h)),
                 ((0.5 * L + dx, -0.5 * t, c), (0.5 * L + t, 0.5 * t, h)),
                 ((0.5 * L + dx, W + 0.5 * t, c), (0.5 * L + t, 0.5 * t, h)),
             ]
@@ -465,6 +498,12 @@ class ShearRig:
         tau_s = moving_average(curve["shear_stress_pa"], s.peak_window)
         sig_s = moving_average(curve["normal_stress_pa"], s.peak_window)
         k = int(np.argmax(tau_s))
+        tau_u, sigma_u = ultimate_strength(
+            curve["displacement_m"],
+            curve["shear_stress_pa"],
+            curve["normal_stress_pa"],
+            s.residual_fraction,
+        )
         sigma_mean = float(curve["normal_stress_pa"].mean())
         inertial = vel / (10.0 * math.sqrt(max(sigma_mean, 1e-9) / s.density))
         return ShearResult(
@@ -472,6 +511,8 @@ class ShearRig:
             tau_peak_pa=float(tau_s[k]),
             sigma_at_peak_pa=float(sig_s[k]),
             displacement_at_peak_m=float(curve["displacement_m"][k]),
+            tau_residual_pa=tau_u,
+            sigma_residual_pa=sigma_u,
             inertial_number=float(inertial),
             shear_velocity_m_s=float(vel),
             packing_fraction=phi,
