@@ -18,7 +18,7 @@ packing's part from the shear phase's. The table's solid fraction is the sample'
 consolidation at the largest pressure.
 
 ``c_ult`` and ``phi_ult`` fit the ultimate strength, the mean over the last fifth of the
-travel (``ShearSettings.residual_fraction``); ``--shear-strain`` sets the travel as a fraction
+travel (``ShearSettings.ultimate_fraction``); ``--shear-strain`` sets the travel as a fraction
 of the box length (0.1 by default, records as dense as the preset's).
 
 ``--radius`` shears finer (or coarser) grains in the same box (the grain count scaled by the
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         res = shear_campaign(micro, s, pressures, seed=args.seed, device=device)
         wall = time.perf_counter() - t0
         c, phi, r2, results = res
-        c_u, phi_u, _ = res.residual()
+        c_u, phi_u, _ = res.ultimate()
         per = [r.wall_time_s for r in results]
         print(
             f"{k:5.2f}  {inertial:11.3g}  {frac:7.3g}  {results[0].n_particles:11d}"

@@ -61,18 +61,18 @@ def test_ultimate_strength_is_the_plateau_after_the_peak() -> None:
     for bad in (0.0, 1.5):
         with pytest.raises(ValueError):
             ultimate_strength(d, tau, sigma, bad)
-    with pytest.raises(ValueError, match="residual_fraction"):
-        ShearSettings(residual_fraction=0.0)
+    with pytest.raises(ValueError, match="ultimate_fraction"):
+        ShearSettings(ultimate_fraction=0.0)
 
 
-def test_campaign_residual_fits_the_ultimate_strengths() -> None:
+def test_campaign_fits_the_ultimate_strengths() -> None:
     def result(sigma: float, tau_peak: float, tau_u: float) -> ShearResult:
         return ShearResult(sigma, tau_peak, sigma, 0.01, tau_u, sigma, 4e-3, 0.1, 0.6, 0.3,
                            2500, 1e-5, 1.0, {})  # fmt: skip
 
     tan_u = math.tan(math.radians(30.0))
     res = [result(p, 8e3 + p * 0.8, 2e3 + p * tan_u) for p in PRESSURES]
-    c, phi, r2 = CampaignResult(8.0, 38.7, 1.0, res).residual()
+    c, phi, r2 = CampaignResult(8.0, 38.7, 1.0, res).ultimate()
     assert c == pytest.approx(2.0) and phi == pytest.approx(30.0) and r2 == pytest.approx(1.0)
 
 
@@ -97,7 +97,7 @@ def test_a_long_travel_keeps_every_grain_in_the_box() -> None:
     assert rig.box.ledge == pytest.approx(0.135)
     assert r.curve["displacement_m"][-1] == pytest.approx(0.135, rel=0.05)
     assert x[:, 2].min() > 0.0  # none fell below the box's floor
-    assert 0.3 * r.tau_peak_pa < r.tau_residual_pa <= 1.02 * r.tau_peak_pa
+    assert 0.3 * r.tau_peak_pa < r.tau_ultimate_pa <= 1.02 * r.tau_peak_pa
 
 
 @pytest.fixture(scope="module")
@@ -127,8 +127,8 @@ def test_shear_curve_is_complete_and_quasi_static(rig: ShearRig) -> None:
     assert 0.2 * 50e3 < r.tau_peak_pa < 1.5 * 50e3
     assert 0.55 < r.packing_fraction < 0.68
     # the dense sample softens past its peak: the end of the travel carries less, not nothing
-    assert 0.5 * r.tau_peak_pa < r.tau_residual_pa <= 1.02 * r.tau_peak_pa
-    assert r.sigma_residual_pa == pytest.approx(50.0e3, rel=0.05)
+    assert 0.5 * r.tau_peak_pa < r.tau_ultimate_pa <= 1.02 * r.tau_peak_pa
+    assert r.sigma_ultimate_pa == pytest.approx(50.0e3, rel=0.05)
     frame = r.to_frame()
     assert {"displacement_m", "shear_stress_pa", "normal_stress_pa"} <= set(frame.columns)
 

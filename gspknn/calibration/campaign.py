@@ -81,7 +81,7 @@ def shear_record(
         record |= {"c_ultimate_kpa": nan, "phi_ultimate_deg": nan}
         return record, pd.DataFrame()
     record |= {"c_kpa": c, "phi_deg": phi, "r2": r2, "status": "ok", "reason": ""}  # c in kPa
-    c_u, phi_u, _ = CampaignResult(c, phi, r2, results).residual()
+    c_u, phi_u, _ = CampaignResult(c, phi, r2, results).ultimate()
     record |= {"c_ultimate_kpa": c_u, "phi_ultimate_deg": phi_u}
     for p, r in zip(params["pressures_kpa"], results, strict=True):
         record[f"tau_peak_kpa_{p:g}"] = r.tau_peak_pa / 1e3

@@ -19,7 +19,8 @@ Protocol (one micro-parameter set, pressures sigma in e.g. {25, 50, 100} kPa):
    mean diameters). The shear stress is tau = (F_x(lower frame) - F_x(upper frame)) / (2 A),
    the mean of the two frames' reactions; sigma_n = (F_z(platen) + W_up) / A; A = L W
    (nominal area). The peak is the maximum of the curve after a centred moving average over
-   ``peak_window`` records.
+   ``peak_window`` records; the ultimate strength is the mean of tau and sigma_n over the
+   last ``ultimate_fraction`` of the travel (``ultimate_strength``).
 
 Side walls are frictionless; the bottom and the platen are rough (particle friction).
 
@@ -111,7 +112,7 @@ class ShearSettings:
     platen_damping_ratio: float = 0.1  # platen dashpot, fraction of critical on the bed estimate
     n_records: int = 100  # points on the tau-displacement curve
     peak_window: int = 5  # records in the moving average used for the peak
-    residual_fraction: float = 0.2  # last part of the travel averaged for the ultimate strength
+    ultimate_fraction: float = 0.2  # last part of the travel averaged for the ultimate strength
     side_wall_friction: float = 0.0
     boundary_friction: float | None = None  # bottom and platen; None: particle mu
     prep_friction: float | None = 0.1  # mu while depositing (mu_r = 0); None: the set's own
@@ -134,8 +135,8 @@ class ShearSettings:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.n_particles < 1 or self.n_records < 3 or self.peak_window < 1:
             raise ValueError("n_particles >= 1, n_records >= 3 and peak_window >= 1 required")
-        if not 0.0 < self.residual_fraction <= 1.0:
-            raise ValueError(f"residual_fraction must lie in (0, 1], got {self.residual_fraction}")
+        if not 0.0 < self.ultimate_fraction <= 1.0:
+            raise ValueError(f"ultimate_fraction must lie in (0, 1], got {self.ultimate_fraction}")
         if min(self.length, self.width) < 6.0 * self.radius:
             raise ValueError("the box must be at least three particle diameters wide")
         f = self.shear_dt_fraction
@@ -189,8 +190,8 @@ class ShearResult:
     tau_peak_pa: float
     sigma_at_peak_pa: float
     displacement_at_peak_m: float
-    tau_residual_pa: float  # mean over the last residual_fraction of the travel
-    sigma_residual_pa: float
+    tau_ultimate_pa: float  # mean over the last ultimate_fraction of the travel
+    sigma_ultimate_pa: float
     inertial_number: float
     shear_velocity_m_s: float
     packing_fraction: float
@@ -220,12 +221,13 @@ class CampaignResult(NamedTuple):
     r2: float
     results: list[ShearResult]
 
-    def residual(self) -> tuple[float, float, float]:
+    def ultimate(self) -> tuple[float, float, float]:
         """The Mohr-Coulomb fit of the ultimate (end-of-travel) strength: (c kPa, phi deg,
-        R^2). The stresses are on the nominal area, as the peak's are, so phi is that of the
-        overlap too; c is scaled by L / (L - travel) against the overlap's."""
+        R^2). The stresses are on the nominal area, as the peak's are. At the end of the
+        travel the halves overlap on (L - travel) / L of it: on the overlap phi is the same
+        and c larger by the inverse ratio (1.11 at the default 0.1 of travel)."""
         c, phi, r2 = mohr_coulomb_fit(
-            [r.sigma_residual_pa for r in self.results], [r.tau_residual_pa for r in self.results]
+            [r.sigma_ultimate_pa for r in self.results], [r.tau_ultimate_pa for r in self.results]
         )
         return c / 1.0e3, phi, r2
 
@@ -502,7 +504,7 @@ class ShearRig:
             curve["displacement_m"],
             curve["shear_stress_pa"],
             curve["normal_stress_pa"],
-            s.residual_fraction,
+            s.ultimate_fraction,
         )
         sigma_mean = float(curve["normal_stress_pa"].mean())
         inertial = vel / (10.0 * math.sqrt(max(sigma_mean, 1e-9) / s.density))
@@ -511,8 +513,8 @@ class ShearRig:
             tau_peak_pa=float(tau_s[k]),
             sigma_at_peak_pa=float(sig_s[k]),
             displacement_at_peak_m=float(curve["displacement_m"][k]),
-            tau_residual_pa=tau_u,
-            sigma_residual_pa=sigma_u,
+            tau_ultimate_pa=tau_u,
+            sigma_ultimate_pa=sigma_u,
             inertial_number=float(inertial),
             shear_velocity_m_s=float(vel),
             packing_fraction=phi,
