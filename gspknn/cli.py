@@ -218,7 +218,8 @@ def run_shear(args: argparse.Namespace) -> None:
     record["set"] = args.set
     write_parquet(curves.assign(set=args.set), args.curves)
     write_parquet(pd.DataFrame([record]), args.out)
-    log.info("set %d: %s", args.set, {k: record[k] for k in ("c_kpa", "phi_deg", "r2", "status")})
+    keys = ("c_kpa", "phi_deg", "r2", "c_ultimate_kpa", "phi_ultimate_deg", "status")
+    log.info("set %d: %s", args.set, {k: record[k] for k in keys})
 
 
 def add_calibrate(sub: argparse._SubParsersAction) -> None:

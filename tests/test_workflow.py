@@ -8,6 +8,7 @@ import hashlib
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -111,6 +112,14 @@ def test_quick_campaign_end_to_end(quick_campaign) -> None:
     assert rt["soil_id"].tolist() == [1, 2, 3, 4, 5] and rt["status"].eq("ok").all()
     assert (results / "calibration" / "fig3.png").is_file()
     assert len(list((results / "calibration" / "shear").glob("set_*.parquet"))) == 6
+    # every set also carries the end-of-travel strength, which a dense sample never exceeds
+    # its peak by (here at 50 kPa)
+    table = pd.read_parquet(results / "calibration" / "table.parquet")
+    ok = table[table["status"] == "ok"]
+    peak = ok["c_kpa"] + 50.0 * np.tan(np.radians(ok["phi_deg"]))
+    ult = ok["c_ultimate_kpa"] + 50.0 * np.tan(np.radians(ok["phi_ultimate_deg"]))
+    assert len(ok) >= 5 and np.isfinite(ult).all() and (ult <= 1.02 * peak).all()
+    assert np.isfinite(rt["phi_ultimate_deg"]).all()
     refined = pd.read_parquet(results / "calibration" / "refine_sets.parquet")
     assert refined["round"].tolist() == [1] * 5  # quick: one round over the five soils
     assert refined["soil_id"].tolist() == [1, 2, 3, 4, 5]
