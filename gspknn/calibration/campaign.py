@@ -24,7 +24,7 @@ from gspknn.calibration.svm import (
 )
 from gspknn.dem import MicroParams
 from gspknn.dem.params import MICRO_NAMES
-from gspknn.dem.shear import CampaignResult, ShearSettings, shear_campaign
+from gspknn.dem.shear import ShearSettings, shear_campaign
 from gspknn.dem.solver import DemError
 
 _STREAM_DESIGN, _STREAM_SHEAR, _STREAM_ROUNDTRIP, _STREAM_REFINE = 31, 32, 33, 34
@@ -74,14 +74,15 @@ def shear_record(
     pressures = [1e3 * p for p in params["pressures_kpa"]]
     record: dict[str, Any] = {**mp.to_dict(), "seed": seed}
     try:
-        c, phi, r2, results = shear_campaign(mp, settings, pressures, seed=seed, device=device)
+        campaign = shear_campaign(mp, settings, pressures, seed=seed, device=device)
     except DemError as exc:
         nan = float("nan")
         record |= {"c_kpa": nan, "phi_deg": nan, "r2": nan, "status": "failed", "reason": str(exc)}
         record |= {"c_ultimate_kpa": nan, "phi_ultimate_deg": nan}
         return record, pd.DataFrame()
+    c, phi, r2, results = campaign
     record |= {"c_kpa": c, "phi_deg": phi, "r2": r2, "status": "ok", "reason": ""}  # c in kPa
-    c_u, phi_u, _ = CampaignResult(c, phi, r2, results).ultimate()
+    c_u, phi_u, _ = campaign.ultimate()
     record |= {"c_ultimate_kpa": c_u, "phi_ultimate_deg": phi_u}
     for p, r in zip(params["pressures_kpa"], results, strict=True):
         record[f"tau_peak_kpa_{p:g}"] = r.tau_peak_pa / 1e3
