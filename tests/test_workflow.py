@@ -112,8 +112,8 @@ def test_quick_campaign_end_to_end(quick_campaign) -> None:
     assert rt["soil_id"].tolist() == [1, 2, 3, 4, 5] and rt["status"].eq("ok").all()
     assert (results / "calibration" / "fig3.png").is_file()
     assert len(list((results / "calibration" / "shear").glob("set_*.parquet"))) == 6
-    # every set also carries the end-of-travel strength, which a dense sample never exceeds
-    # its peak by (here at 50 kPa)
+    # every set also carries the end-of-travel strength, which in a dense sample stays at or
+    # below the peak (compared at 50 kPa)
     table = pd.read_parquet(results / "calibration" / "table.parquet")
     ok = table[table["status"] == "ok"]
     peak = ok["c_kpa"] + 50.0 * np.tan(np.radians(ok["phi_deg"]))
