@@ -172,6 +172,8 @@ def _shear_soils(
         c = np.array([r["c_kpa"] for r in ok])
         phi = np.array([r["phi_deg"] for r in ok])
         nan = float("nan")
+        # injected shear functions (the tests') may give records without the ultimate fit
+        phi_u = np.array([r.get("phi_ultimate_deg", nan) for r in ok])
         c_mean = float(c.mean()) if ok else nan
         phi_mean = float(phi.mean()) if ok else nan
         rows.append(
@@ -185,9 +187,7 @@ def _shear_soils(
                 "dphi_deg": phi_mean - soil.phi_mean_deg,
                 "c_sd_kpa": float(c.std(ddof=1)) if len(ok) > 1 else nan,
                 "phi_sd_deg": float(phi.std(ddof=1)) if len(ok) > 1 else nan,
-                "phi_ultimate_deg": float(np.mean([r.get("phi_ultimate_deg", nan) for r in ok]))
-                if ok
-                else nan,
+                "phi_ultimate_deg": float(phi_u.mean()) if ok else nan,
                 "n_replicates": len(ok),
                 "r2": min((r["r2"] for r in ok), default=nan),
                 "status": "ok" if ok else "failed",
