@@ -30,6 +30,12 @@ calibration:
     preset: quick
     overrides: {radius: 0.04, length: 0.6, width: 0.6, inertial_number: 5.0e-3, shear_dt_fraction: null}
   svm: {n_iter: 4, cv: 2}
+  # with config/plate.yaml: 500 of the same coarse grains in a 0.8 m box (a bed 0.43 m deep),
+  # one 0.2 m plate (2.5 grain diameters) driven 0.1 m in; about 5 s a set on one core
+  plate:
+    preset: quick
+    overrides: {radius: 0.04, length: 0.8, width: 0.8, n_particles: 500, max_sinkage: 0.1, n_records: 20}
+    width: 0.2
   refine_rounds: 1
   replicates: 1
 # The quick DEM beds also keep side walls 0.1 m from the tyre (the default's 0.4 m takes 2.3

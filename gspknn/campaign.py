@@ -24,6 +24,10 @@ DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 460.0}
 # 2026-12-15 (be20340) against the quick preset's 7.1 s campaign in ``bench_shear.py``
 # (docs/performance_history.md), which leaves out a job's process start.
 DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
+# Seconds per plate sinkage job (``calibration.plate``: settle a bed, drive one plate) when
+# none has been timed, per preset; measured as `gspknn plate` jobs on the project's 2-core CPU
+# machine (2026-12-18, see PLATE_TIMING_NOTE in docs/dem_soil.md).
+DEFAULT_SECONDS_PER_PLATE = {"default": 135.0, "quick": 6.0}
 # The part of a test's job time (at one step throughout) that scales with the solver's step,
 # the bed's deposit (and the few seconds of process start and bed generation, which do not
 # scale); the rest, consolidation and shear, runs at ``shear_dt_fraction`` where one is set.
@@ -101,14 +105,34 @@ def planned_shears(calibration: dict[str, Any], n_soils: int) -> int:
 def shears_done(results: Path, calibration: dict[str, Any], n_soils: int) -> int:
     """Shear tests behind the calibration outputs already under ``results``: the set records,
     and a whole refinement or round trip once its table exists."""
+    return _tests_done(results, "shear", calibration, n_soils)
+
+
+def _tests_done(results: Path, kind: str, calibration: dict[str, Any], n_soils: int) -> int:
     cal = results / "calibration"
-    n = min(len(list((cal / "shear").glob("set_*.parquet"))), calibration["n_sets"])
+    n = min(len(list((cal / kind).glob("set_*.parquet"))), calibration["n_sets"])
     per_pass = _soil_pass(calibration, n_soils)
     if (cal / "refine_sets.parquet").is_file():
         n += per_pass * calibration["refine_rounds"]
     if (cal / "roundtrip.csv").is_file():
         n += per_pass
     return n
+
+
+def planned_plates(calibration: dict[str, Any], n_soils: int) -> int:
+    """Plate sinkage tests a calibration config asks for: none unless ``plate.enabled``, else
+    as many as shear tests (one per set, and beside each soil's replicate shears)."""
+    if not calibration.get("plate", {}).get("enabled", False):
+        return 0
+    return planned_shears(calibration, n_soils)
+
+
+def plates_done(results: Path, calibration: dict[str, Any], n_soils: int) -> int:
+    """Plate tests behind the calibration outputs already under ``results``, as
+    :func:`shears_done` counts them (none unless ``plate.enabled``)."""
+    if not planned_plates(calibration, n_soils):
+        return 0
+    return _tests_done(results, "plate", calibration, n_soils)
 
 
 def records_done(results: Path) -> int:
@@ -216,13 +240,17 @@ def estimate(
     shears_done: int = 0,
     shear_timings: list[float] | None = None,
     experiments: dict[str, float | None] | None = None,
+    plates_done: int = 0,
+    plate_timings: list[float] | None = None,
 ) -> str:
     """Runs to do, seconds per run (measured or default) and a wall-time estimate; with
-    ``calibration`` (its config section) the shear tests still to do as well, with
-    ``experiments`` (``experiments_to_run``) the experiment jobs, and the total.
+    ``calibration`` (its config section) the shear tests still to do as well (and the plate
+    tests, with ``plate.enabled``), with ``experiments`` (``experiments_to_run``) the
+    experiment jobs, and the total.
 
-    ``timings`` should be those of the same terrain kind; ``shears_done`` counts the shear
-    tests already behind the outputs on disk (sets, refinement, round trip).
+    ``timings`` should be those of the same terrain kind; ``shears_done`` (``plates_done``)
+    counts the shear (plate) tests already behind the outputs on disk (sets, refinement,
+    round trip).
     """
     cores = max(cores, 1)
     total = planned_runs(sampling)
@@ -240,6 +268,12 @@ def estimate(
         shear_seconds, shear_line = _shears(calibration, n_soils, shears_done, shear_timings, cores)
         parts.append(shear_line)
         wall += shear_seconds
+        if planned_plates(calibration, n_soils):
+            plate_seconds, plate_line = _plates(
+                calibration, n_soils, plates_done, plate_timings, cores
+            )
+            parts.append(plate_line)
+            wall += plate_seconds
     if experiments is not None:
         exp_seconds, exp_line = _experiments(experiments, cores)
         parts.append(exp_line)
@@ -269,4 +303,27 @@ def _shears(
     return shear_seconds, (
         f"calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
         f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min"
+    )
+
+
+def _plates(
+    calibration: dict[str, Any],
+    n_soils: int,
+    plates_done: int,
+    plate_timings: list[float] | None,
+    cores: int,
+) -> tuple[float, str]:
+    n_plate = planned_plates(calibration, n_soils)
+    todo = max(n_plate - plates_done, 0)
+    preset = calibration["plate"]["preset"]
+    per_plate, src = _per_job(
+        plate_timings,
+        DEFAULT_SECONDS_PER_PLATE[preset],
+        f"default for the {preset} preset",
+        "plate jobs",
+    )
+    seconds = todo * per_plate / cores
+    return seconds, (
+        f"plate tests: {n_plate} ({plates_done} done, {todo} to run) at {per_plate:.0f} s "
+        f"each ({src}): about {seconds / 60:.0f} min"
     )

@@ -222,9 +222,46 @@ def run_shear(args: argparse.Namespace) -> None:
     log.info("set %d: %s", args.set, {k: record[k] for k in keys})
 
 
+def add_plate(sub: argparse._SubParsersAction) -> None:
+    p = _parser("plate", sub, "Plate sinkage test of one micro-parameter set; its pressure.")
+    p.add_argument("--design", type=Path, required=True, help="Parquet of micro-parameter sets.")
+    p.add_argument("--set", type=int, required=True, help="Row (set index) of the design.")
+    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
+    p.add_argument("--seed", type=int, required=True, help="Master seed.")
+    p.add_argument("--device", default=None, help="Override the config's Warp device.")
+    p.add_argument("--out", type=Path, required=True, help="Parquet record (one row).")
+    p.set_defaults(func=run_plate)
+
+
+def run_plate(args: argparse.Namespace) -> None:
+    import numpy as np
+    import pandas as pd
+
+    from gspknn.calibration.campaign import plate_record
+    from gspknn.calibration.plate import plate_settings
+    from gspknn.dem.params import MICRO_NAMES
+    from gspknn.io import InputError, read_parquet, write_parquet
+
+    params = validate_section("calibration", args.params)
+    plate_settings(params["plate"])  # bad settings end here, before any simulation
+    design = read_parquet(args.design)
+    row = design[design["set"] == args.set] if "set" in design else design.iloc[:0]
+    if row.empty:
+        raise InputError(f"{args.design}: no micro-parameter set {args.set}")
+    micro = {k: float(row.iloc[0][k]) for k in MICRO_NAMES}
+    seed = int(np.random.default_rng([args.seed, 35, args.set]).integers(2**31))
+    record = plate_record(micro, params, seed, args.device or params["device"])
+    record["set"] = args.set
+    write_parquet(pd.DataFrame([record]), args.out)
+    log.info("set %d: plate %.1f kPa, %s", args.set, record["plate_kpa"], record["plate_status"])
+
+
 def add_calibrate(sub: argparse._SubParsersAction) -> None:
     p = _parser("calibrate", sub, "Fit the SVM (c, phi) -> micro-parameters; Fig. 3.")
     p.add_argument("--records", type=Path, nargs="+", required=True, help="Shear records.")
+    p.add_argument(
+        "--plates", type=Path, nargs="+", default=[], help="Plate records (calibration.plate)."
+    )
     p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
     p.add_argument("--seed", type=int, required=True, help="Master seed.")
     p.add_argument("--out-table", type=Path, required=True, help="Parquet of (micro, macro).")
@@ -238,13 +275,28 @@ def run_calibrate(args: argparse.Namespace) -> None:
     import pandas as pd
 
     from gspknn.calibration import save_calibration
-    from gspknn.calibration.campaign import fig3, fit_svm
-    from gspknn.io import atomic_path, read_parquet, save_figure, write_json, write_parquet
+    from gspknn.calibration.campaign import fig3, fit_svm, merge_plates, plate_target
+    from gspknn.io import (
+        InputError,
+        atomic_path,
+        read_parquet,
+        save_figure,
+        write_json,
+        write_parquet,
+    )
 
     params = validate_section("calibration", args.params)
+    target = plate_target(params)
+    if (target is None) != (not args.plates):
+        raise InputError(
+            "--plates: plate records are needed with calibration.plate.enabled, and only then"
+        )
     table = pd.concat([read_parquet(p) for p in args.records], ignore_index=True)
     table = table.sort_values("set").reset_index(drop=True)
-    cal, metrics = fit_svm(table, params["n_train"], params["svm"], args.seed)
+    if target is not None:
+        plates = pd.concat([read_parquet(p) for p in args.plates], ignore_index=True)
+        table = merge_plates(table, plates)
+    cal, metrics = fit_svm(table, params["n_train"], params["svm"], args.seed, target)
     figure = fig3(table)
     write_parquet(table, args.out_table)
     with atomic_path(args.out_model) as tmp:
@@ -304,6 +356,8 @@ def run_refine_calibration(args: argparse.Namespace) -> None:
             r["max_abs_dphi_deg"],
             r["n_within_goal"],
         )
+        if "max_abs_dplate_kpa" in r:
+            log.info("round %d: max |dplate| %.1f kPa", r["round"], r["max_abs_dplate_kpa"])
 
 
 def add_roundtrip(sub: argparse._SubParsersAction) -> None:
@@ -334,13 +388,9 @@ def run_roundtrip(args: argparse.Namespace) -> None:
     device = args.device or params["device"]
     table = roundtrip(cal, soils, params, args.seed, device, n_jobs=args.jobs)
     write_text(table.to_csv(index=False, float_format="%.4g"), args.out)
-    log.info(
-        "round trip:\n%s",
-        table[
-            ["soil_id", "dc_kpa", "dc_ci95_kpa", "dphi_deg", "dphi_ci95_deg", "within_goal"]
-            + ["goal_verdict"]
-        ].to_string(),
-    )
+    columns = ["soil_id", "dc_kpa", "dc_ci95_kpa", "dphi_deg", "dphi_ci95_deg", "within_goal"]
+    columns += ["goal_verdict"] + (["plate_kpa", "plate_ratio"] if "plate_kpa" in table else [])
+    log.info("round trip:\n%s", table[columns].to_string())
 
 
 # --- cosim ----------------------------------------------------------------------------------
@@ -841,6 +891,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     add_sample,
     add_calibration_design,
     add_shear,
+    add_plate,
     add_calibrate,
     add_refine_calibration,
     add_roundtrip,

@@ -178,3 +178,33 @@ def test_experiments_run_after_everything_else_longest_first() -> None:
     assert by_time[:2] == ["table4", "table3"]
     with pytest.raises(KeyError):
         experiment_priority("table9")
+
+
+def test_plate_tests_are_planned_counted_and_estimated(tmp_path) -> None:
+    from gspknn.campaign import planned_plates, plates_done
+
+    plate = {"enabled": True, "preset": "default"}
+    assert planned_plates(CALIBRATION, 5) == 0  # off by default: no plate line
+    assert "plate tests" not in estimate(SAMPLING, "bekker", cores=2, calibration=CALIBRATION)
+    with_plate = {**CALIBRATION, "plate": plate}
+    assert planned_plates(with_plate, 5) == 80 + 15 + 15  # beside every shear test
+    cal = tmp_path / "calibration"
+    (cal / "plate").mkdir(parents=True)
+    for i in range(20):
+        (cal / "plate" / f"set_{i}.parquet").write_bytes(b"")
+    assert plates_done(tmp_path, with_plate, 5) == 20 and plates_done(tmp_path, CALIBRATION, 5) == 0
+    (cal / "roundtrip.csv").write_bytes(b"")
+    assert plates_done(tmp_path, with_plate, 5) == 35
+    line = estimate(
+        SAMPLING, "bekker", cores=2, timings=[3.0] * 3, calibration=with_plate, n_soils=5,
+        shear_timings=[120.0] * 3, plates_done=35, plate_timings=[150.0, 150.0, 150.0],
+    )  # fmt: skip
+    # co-simulations 54.5 min; shears 110 x 120 s / 2 = 110 min; plates 75 x 150 s / 2 = 93.75
+    assert (
+        "plate tests: 110 (35 done, 75 to run) at 150 s each (mean of 3 timed plate jobs)" in line
+    )
+    assert "in all about 258 min" in line
+    quick = {**with_plate, "plate": {"enabled": True, "preset": "quick"}}
+    assert "at 6 s each (default for the quick preset)" in estimate(
+        SAMPLING, "bekker", cores=2, calibration=quick
+    )

@@ -155,7 +155,11 @@ def test_same_seed_same_fit(data):
 def test_bad_inputs_raise(cal, data):
     (x, y), _ = data
     with pytest.raises(ValueError, match="macro must have shape"):
+        fit_calibration(np.column_stack([x, x]), y)
+    with pytest.raises(ValueError, match="needs a plate_target"):  # (c, phi, p) needs its target
         fit_calibration(np.column_stack([x, x[:, :1]]), y)
+    with pytest.raises(ValueError, match=r"shape \(n, 2\) for this calibration"):
+        normalised_mae(cal, np.column_stack([x, x[:, :1]]), y)
     with pytest.raises(ValueError, match="micro must have shape"):
         fit_calibration(x, y[:-1])
     bad = y.copy()

@@ -25,6 +25,29 @@ def test_dry_run(tmp_path, extra) -> None:
     assert out[table4 : table4 + 200].split("priority: ")[1].startswith("-0.95")
 
 
+def test_plate_overlay_adds_a_plate_job_per_set(tmp_path) -> None:
+    wd = copy_workflow(tmp_path)
+    quick = ["--configfile", "config/quick.yaml"]
+    res = run_snakemake(wd, "-n", "-j2", "calibration", *quick, "config/plate.yaml")
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    assert out.count("rule plate_test:") == 6  # one per Latin-hypercube set of quick.yaml
+    calibrate = out[out.index("gspknn calibrate") :].split("\n")[0]
+    plates = " ".join(f"results/calibration/plate/set_{i}.parquet" for i in range(6))
+    assert f"--plates {plates} " in calibrate
+    # the start-up estimate (a real run: onstart) counts them beside the shear tests (6 sets,
+    # then 5 soils x 1 replicate in the refinement and the round trip)
+    res = run_snakemake(
+        wd, "-j1", "results/calibration/micro_sets.parquet", *quick, "config/plate.yaml"
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "plate tests: 16 (0 done, 16 to run) at 6 s each" in res.stdout + res.stderr
+    res = run_snakemake(wd, "-n", "-j2", "calibration", *quick)
+    out = res.stdout + res.stderr
+    assert res.returncode == 0 and "plate_test" not in out and "--plates" not in out
+    assert "plate tests" not in out
+
+
 def test_lint_is_clean(tmp_path) -> None:
     wd = copy_workflow(tmp_path)
     res = run_snakemake(wd, "--lint")

@@ -16,6 +16,7 @@ from joblib import Parallel, delayed
 from scipy.stats import qmc
 from scipy.stats import t as student_t
 
+from gspknn.calibration.plate import PlateTarget, plate_settings
 from gspknn.calibration.svm import (
     fit_calibration,
     normalised_mae,
@@ -94,6 +95,61 @@ def shear_record(
     return record, curves
 
 
+def plate_enabled(params: dict[str, Any]) -> bool:
+    """Whether a ``calibration`` config takes the plate pressure as a third target."""
+    return bool(params.get("plate", {}).get("enabled", False))
+
+
+def macro_columns(params: dict[str, Any]) -> list[str]:
+    """The SVM's inputs in the calibration table: (c, phi), and the plate pressure."""
+    return ["c_kpa", "phi_deg"] + (["plate_kpa"] if plate_enabled(params) else [])
+
+
+def plate_record(
+    micro: dict[str, float], params: dict[str, Any], seed: int, device: str
+) -> dict[str, Any]:
+    """One plate sinkage test (``calibration.plate``) of a micro-parameter set, as a record:
+    ``plate_kpa``, the mean pressure over the target's sinkage window.
+
+    A simulation that blows up or overflows is recorded with ``plate_status`` ``failed`` and
+    the reason, and no pressure.
+    """
+    from gspknn.dem.plate import PlateRig
+
+    mp = MicroParams.from_dict(micro)
+    settings = plate_settings(params["plate"])
+    target = PlateTarget.from_params(params["plate"])
+    record: dict[str, Any] = {"plate_seed": seed, "plate_width_m": target.width}
+    try:
+        rig = PlateRig(mp, settings, seed=seed, device=device)
+        result = rig.run(target.width)
+    except DemError as exc:
+        return record | {
+            "plate_kpa": float("nan"),
+            "plate_status": "failed",
+            "plate_reason": str(exc),
+        }
+    record["plate_kpa"] = result.mean_pressure(*target.sinkage) / 1e3
+    record["plate_status"], record["plate_reason"] = "ok", ""
+    record["plate_surface_m"] = result.surface_m
+    record["plate_wall_time_s"] = rig.settle_wall_time + result.wall_time_s
+    return record
+
+
+def merge_plates(table: pd.DataFrame, plates: pd.DataFrame) -> pd.DataFrame:
+    """The shear records joined with the plate records on ``set``: a set whose plate test
+    failed is ``failed`` as a whole (with the plate's reason), and a set without a plate
+    record is an error."""
+    missing = sorted(set(table["set"]) - set(plates["set"]))
+    if missing:
+        raise ValueError(f"calibration: no plate record for sets {missing}")
+    out = table.merge(plates, on="set", how="left", validate="one_to_one")
+    bad = (out["plate_status"] != "ok") & (out["status"] == "ok")
+    out.loc[bad, "status"] = "failed"
+    out.loc[bad, "reason"] = "plate test: " + out.loc[bad, "plate_reason"].astype(str)
+    return out
+
+
 def split_sets(table: pd.DataFrame, n_train: int) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The usable sets in set order: the first ``n_train`` train the SVM, the rest test it."""
     ok = table[table["status"] == "ok"].sort_values("set")
@@ -105,39 +161,61 @@ def split_sets(table: pd.DataFrame, n_train: int) -> tuple[pd.DataFrame, pd.Data
 
 
 def fit_on(
-    train: pd.DataFrame, test: pd.DataFrame, svm: dict[str, Any], seed: int
+    train: pd.DataFrame,
+    test: pd.DataFrame,
+    svm: dict[str, Any],
+    seed: int,
+    plate_target: PlateTarget | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """Fit the (c, phi) -> micro SVM on ``train`` and measure it on ``train`` and ``test``.
+    """Fit the (c, phi) -> micro SVM on ``train`` and measure it on ``train`` and ``test``;
+    with ``plate_target`` the (c, phi, plate_kpa) -> micro SVM.
 
     The metrics hold the normalised MAE (all parameters scaled to [0, 1] by the training
     sets, the paper's 0.013) on both.
     """
     names = list(MICRO_NAMES)
+    macro = ["c_kpa", "phi_deg"] + (["plate_kpa"] if plate_target is not None else [])
+    missing = [k for k in macro if k not in train]
+    if missing:
+        raise ValueError(f"calibration table: no column {missing} (the plate records missing?)")
     log_cols = tuple(names.index(k) for k in LOG_COLUMNS)
     cal = fit_calibration(
-        train[["c_kpa", "phi_deg"]].to_numpy(),
+        train[macro].to_numpy(),
         train[names].to_numpy(),
         random_state=seed,
         n_iter=svm["n_iter"],
         cv=min(svm["cv"], len(train) // 2),
         log_columns=log_cols,
+        plate_target=plate_target,
     )
     metrics = {
         "n_train": len(train),
         "n_test": len(test),
-        "nmae_train": normalised_mae(cal, train[["c_kpa", "phi_deg"]], train[names]),
-        "nmae_test": normalised_mae(cal, test[["c_kpa", "phi_deg"]], test[names]),
+        "inputs": macro,
+        "nmae_train": normalised_mae(cal, train[macro], train[names]),
+        "nmae_test": normalised_mae(cal, test[macro], test[names]),
         "best_params": cal.best_params,
     }
     return cal, metrics
 
 
+def plate_target(params: dict[str, Any]) -> PlateTarget | None:
+    """The plate target of a ``calibration`` config, None unless ``plate.enabled``."""
+    return PlateTarget.from_params(params["plate"]) if plate_enabled(params) else None
+
+
 def fit_svm(
-    table: pd.DataFrame, n_train: int, svm: dict[str, Any], seed: int
+    table: pd.DataFrame,
+    n_train: int,
+    svm: dict[str, Any],
+    seed: int,
+    plate_target: PlateTarget | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """Fit the (c, phi) -> micro SVM on the first ``n_train`` usable sets, test on the rest."""
+    """Fit the (c, phi) -> micro SVM on the first ``n_train`` usable sets, test on the rest;
+    with ``plate_target`` the (c, phi, plate_kpa) -> micro SVM (the table then holds the
+    plate records, :func:`merge_plates`)."""
     train, test = split_sets(table, n_train)
-    cal, metrics = fit_on(train, test, svm, seed)
+    cal, metrics = fit_on(train, test, svm, seed, plate_target)
     return cal, {**metrics, "n_failed": int((table["status"] != "ok").sum())}
 
 
@@ -149,45 +227,83 @@ def _shear_soils(
     device: str,
     n_jobs: int,
     shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]],
+    plate: Callable[..., dict[str, Any]] | None = None,
 ) -> pd.DataFrame:
     """Predict each soil's micro-parameters, shear them, and tabulate target against result.
 
     Soil i is sheared once per seed in ``seeds[i]`` (replicate samples, each its own packing),
     and its (c, phi) is the mean over the replicates that did not fail, with their standard
-    deviation (NaN for one) and count; it fails only if every replicate does.
+    deviation (NaN for one) and count; it fails only if every replicate does. With a plate
+    target (``calibration.plate.enabled``) each replicate also takes a plate test (``plate``,
+    :func:`plate_record` by default), a replicate whose plate fails is a failed one, and the
+    rows hold the plate pressure against the target's as well.
     """
-    micros = predict_micro(cal, soils["c_mean_kpa"].to_numpy(), soils["phi_mean_deg"].to_numpy())
-    jobs = [
-        delayed(shear)(
-            dict(zip(MICRO_NAMES, m.tolist(), strict=True)), params, seed=sd, device=device
+    target = getattr(cal, "plate_target", None)
+    if (target is not None) != plate_enabled(params):
+        raise ValueError(
+            "calibration.plate.enabled does not match the calibration model "
+            f"({'with' if target is not None else 'without'} a plate target)"
         )
-        for m, soil_seeds in zip(micros, seeds, strict=True)
+    plate = plate or plate_record
+    micros = predict_micro(cal, soils["c_mean_kpa"].to_numpy(), soils["phi_mean_deg"].to_numpy())
+    micro_dicts = [dict(zip(MICRO_NAMES, m.tolist(), strict=True)) for m in micros]
+    jobs = [
+        delayed(shear)(m, params, seed=sd, device=device)
+        for m, soil_seeds in zip(micro_dicts, seeds, strict=True)
         for sd in soil_seeds
     ]
-    records = iter(Parallel(n_jobs=n_jobs)(jobs))
+    if target is not None:
+        jobs += [
+            delayed(plate)(m, params, seed=sd, device=device)
+            for m, soil_seeds in zip(micro_dicts, seeds, strict=True)
+            for sd in soil_seeds
+        ]
+    results = Parallel(n_jobs=n_jobs)(jobs)
+    n_shears = sum(len(sd) for sd in seeds)
+    records = iter([r[0] for r in results[:n_shears]])
+    plates = iter(results[n_shears:])
+    nan = float("nan")
     rows = []
     for soil, micro, soil_seeds in zip(soils.itertuples(index=False), micros, seeds, strict=True):
-        reps = [next(records)[0] for _ in soil_seeds]
+        reps = [next(records) for _ in soil_seeds]
+        if target is not None:
+            for r in reps:
+                r |= next(plates)
+                if r["status"] == "ok" and r["plate_status"] != "ok":
+                    r["status"], r["reason"] = "failed", f"plate test: {r['plate_reason']}"
         ok = [r for r in reps if r["status"] == "ok"]
         c = np.array([r["c_kpa"] for r in ok])
         phi = np.array([r["phi_deg"] for r in ok])
-        nan = float("nan")
         # injected shear functions (the tests') may give records without the ultimate fit
         phi_u = np.array([r.get("phi_ultimate_deg", nan) for r in ok])
         c_mean = float(c.mean()) if ok else nan
         phi_mean = float(phi.mean()) if ok else nan
+        row = {
+            "soil_id": int(soil.soil_id),
+            "c_target_kpa": float(soil.c_mean_kpa),
+            "phi_target_deg": float(soil.phi_mean_deg),
+            "c_kpa": c_mean,
+            "phi_deg": phi_mean,
+            "dc_kpa": c_mean - soil.c_mean_kpa,
+            "dphi_deg": phi_mean - soil.phi_mean_deg,
+            "c_sd_kpa": float(c.std(ddof=1)) if len(ok) > 1 else nan,
+            "phi_sd_deg": float(phi.std(ddof=1)) if len(ok) > 1 else nan,
+            "phi_ultimate_deg": float(phi_u.mean()) if ok else nan,
+        }
+        if target is not None:
+            p = np.array([r["plate_kpa"] for r in ok])
+            p_target = float(target.pressure_kpa(soil.c_mean_kpa, soil.phi_mean_deg)[0])
+            p_mean = float(p.mean()) if ok else nan
+            row |= {
+                "plate_target_kpa": p_target,
+                "plate_kpa": p_mean,
+                "dplate_kpa": p_mean - p_target,
+                "plate_sd_kpa": float(p.std(ddof=1)) if len(ok) > 1 else nan,
+                "plate_ratio": p_mean / p_target,
+            }
         rows.append(
-            {
-                "soil_id": int(soil.soil_id),
-                "c_target_kpa": float(soil.c_mean_kpa),
-                "phi_target_deg": float(soil.phi_mean_deg),
-                "c_kpa": c_mean,
-                "phi_deg": phi_mean,
-                "dc_kpa": c_mean - soil.c_mean_kpa,
-                "dphi_deg": phi_mean - soil.phi_mean_deg,
-                "c_sd_kpa": float(c.std(ddof=1)) if len(ok) > 1 else nan,
-                "phi_sd_deg": float(phi.std(ddof=1)) if len(ok) > 1 else nan,
-                "phi_ultimate_deg": float(phi_u.mean()) if ok else nan,
+            row
+            | {
                 "n_replicates": len(ok),
                 "r2": min((r["r2"] for r in ok), default=nan),
                 "status": "ok" if ok else "failed",
@@ -205,6 +321,8 @@ def _shear_soils(
     out["goal_verdict"] = [
         goal_verdict(r.dc_kpa, r.dc_ci95_kpa, r.dphi_deg, r.dphi_ci95_deg) for r in out.itertuples()
     ]
+    if target is not None:
+        out["dplate_ci95_kpa"] = ci95_half_width(out["plate_sd_kpa"].to_numpy(), n)
     return out
 
 
@@ -252,6 +370,7 @@ def refine_calibration(
     device: str,
     n_jobs: int = 1,
     shear: Callable[..., tuple[dict[str, Any], pd.DataFrame]] | None = None,
+    plate: Callable[..., dict[str, Any]] | None = None,
 ) -> tuple[Any, pd.DataFrame, dict[str, Any]]:
     """Fit the SVM on the Latin-hypercube sets, then refine it at the soils' means.
 
@@ -267,36 +386,47 @@ def refine_calibration(
     terrains drawn around a soil get its correction and distant ones none. The SVRs are not
     refitted: the test sets' error is the Latin-hypercube fit's.
 
-    ``shear`` stands in for :func:`shear_record` (same signature and record). Returns the
-    calibration, every round's rows (the round-trip columns plus ``round`` and the query used)
-    and the metrics per round.
+    With ``calibration.plate.enabled`` the SVM maps (c, phi, plate pressure) and the query is
+    moved in all three, the plate pressure's towards the target's (:class:`PlateTarget`).
+
+    ``shear`` stands in for :func:`shear_record` and ``plate`` for :func:`plate_record` (same
+    signatures and records). Returns the calibration, every round's rows (the round-trip
+    columns plus ``round`` and the query used) and the metrics per round.
     """
     shear = shear or shear_record
     train, test = split_sets(table, params["n_train"])
-    cal0, metrics = fit_on(train, test, params["svm"], seed)
+    target = plate_target(params)
+    cal0, metrics = fit_on(train, test, params["svm"], seed, target)
     targets = soils[["c_mean_kpa", "phi_mean_deg"]].to_numpy(dtype=float)
+    misses = ["dc_kpa", "dphi_deg"]
+    if target is not None:
+        targets = np.column_stack([targets, target.pressure_kpa(targets[:, 0], targets[:, 1])])
+        misses.append("dplate_kpa")
     offsets = np.zeros_like(targets)
     history = [{"round": 0, **metrics}]
     rounds = []
     cal = cal0
     for k in range(1, params["refine_rounds"] + 1):
         seeds = _replicate_seeds(seed, _STREAM_REFINE, len(soils), params["replicates"], k)
-        rows = _shear_soils(cal, soils, params, seeds, device, n_jobs, shear)
+        rows = _shear_soils(cal, soils, params, seeds, device, n_jobs, shear, plate)
         rows = rows.assign(round=k, c_query_kpa=targets[:, 0] + offsets[:, 0])
         rows = rows.assign(phi_query_deg=targets[:, 1] + offsets[:, 1])
+        if target is not None:
+            rows = rows.assign(plate_query_kpa=targets[:, 2] + offsets[:, 2])
         rounds.append(rows)
         ok = (rows["status"] == "ok").to_numpy()
-        offsets[ok] -= params["refine_step"] * rows.loc[ok, ["dc_kpa", "dphi_deg"]].to_numpy()
+        offsets[ok] -= params["refine_step"] * rows.loc[ok, misses].to_numpy()
         cal = with_query_correction(cal0, targets, offsets)
-        history.append(
-            {
-                "round": k,
-                "max_abs_dc_kpa": float(rows["dc_kpa"].abs().max()),
-                "max_abs_dphi_deg": float(rows["dphi_deg"].abs().max()),
-                "n_within_goal": int(rows["within_goal"].sum()),
-                "n_failed": int((~ok).sum()),
-            }
-        )
+        entry = {
+            "round": k,
+            "max_abs_dc_kpa": float(rows["dc_kpa"].abs().max()),
+            "max_abs_dphi_deg": float(rows["dphi_deg"].abs().max()),
+            "n_within_goal": int(rows["within_goal"].sum()),
+            "n_failed": int((~ok).sum()),
+        }
+        if target is not None:
+            entry["max_abs_dplate_kpa"] = float(rows["dplate_kpa"].abs().max())
+        history.append(entry)
     refined = pd.concat(rounds, ignore_index=True) if rounds else pd.DataFrame()
     return cal, refined, {**metrics, "rounds": history}
 
@@ -311,7 +441,8 @@ def roundtrip(
 ) -> pd.DataFrame:
     """For each soil's mean (c, phi): predict micro-parameters, shear them, compare.
 
-    Each soil is sheared ``replicates`` times (mean and standard deviation reported). The soils
+    Each soil is sheared ``replicates`` times (mean and standard deviation reported), and with
+    a plate target also takes as many plate tests (their mean against the target). The soils
     and replicates are independent shear campaigns, each with its own seed stream (not the
     refinement's), so ``n_jobs`` worker processes (joblib) give the same table as one.
     """

@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from numbers import Integral, Real
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import joblib
 import numpy as np
@@ -41,6 +42,9 @@ from sklearn.preprocessing import MinMaxScaler
 from sklearn.svm import SVR
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+if TYPE_CHECKING:
+    from gspknn.calibration.plate import PlateTarget
 
 __all__ = [
     "HybridKernel",
@@ -200,16 +204,29 @@ class SVMCalibration:
     cv_nmae: list[float] = field(default_factory=list)
     query_correction: GaussianProcessRegressor | None = None
     similarity: tuple[float, float] | None = None
+    plate_target: PlateTarget | None = None
 
     @property
     def n_outputs(self) -> int:
         return len(self.model.estimators_)
 
+    @property
+    def n_inputs(self) -> int:
+        """2 for (c, phi); 3 with the plate pressure (``plate_target`` set)."""
+        return int(self.x_scaler.n_features_in_)
 
-def _as_macro(macro) -> np.ndarray:
+
+def _as_macro(macro, n_inputs: int | None = None) -> np.ndarray:
     a = np.asarray(macro, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise ValueError(f"macro must have shape (n, 2) holding (c, phi), got {a.shape}")
+    if n_inputs is None and (a.ndim != 2 or a.shape[1] not in (2, 3)):
+        raise ValueError(
+            f"macro must have shape (n, 2) holding (c, phi), or (n, 3) holding (c, phi, plate "
+            f"pressure), got {a.shape}"
+        )
+    if n_inputs is not None and (a.ndim != 2 or a.shape[1] != n_inputs):
+        raise ValueError(
+            f"macro must have shape (n, {n_inputs}) for this calibration, got {a.shape}"
+        )
     if not np.all(np.isfinite(a)):
         raise ValueError("macro contains NaN or infinity")
     return a
@@ -243,8 +260,13 @@ def fit_calibration(
     log_columns: tuple[int, ...] = (),
     search_space: dict | None = None,
     n_jobs: int | None = None,
+    plate_target: PlateTarget | None = None,
 ) -> SVMCalibration:
     """Fit the (c, phi) -> micro map: ``macro`` (n, 2) in (kPa, degrees), ``micro`` (n, k).
+
+    With ``plate_target`` the map is (c, phi, p) -> micro: ``macro`` (n, 3) holds each set's
+    plate pressure p (kPa) as well, and :func:`predict_micro` asks for the target's pressure
+    at the queried (c, phi).
 
     Per output column: ``RandomizedSearchCV`` with ``n_iter`` draws from ``search_space``
     (default :func:`default_search_space`), ``cv``-fold shuffled K-fold, scored by the mean
@@ -252,6 +274,8 @@ def fit_calibration(
     """
     x = _as_macro(macro)
     y = _as_micro(micro, x.shape[0])
+    if (plate_target is not None) != (x.shape[1] == 3):
+        raise ValueError("a third macro column (the plate pressure) needs a plate_target, and back")
     if isinstance(cv, bool) or not isinstance(cv, Integral) or cv < 2:
         raise ValueError(f"cv must be an integer >= 2, got {cv}")
     if x.shape[0] < 2 * cv:
@@ -262,7 +286,7 @@ def fit_calibration(
     if any(j < 0 or j >= y.shape[1] for j in log_columns):
         raise ValueError(f"log_columns {log_columns} out of range for k = {y.shape[1]}")
     if np.any(np.ptp(x, axis=0) == 0):
-        raise ValueError("macro has a constant column: c and phi must both vary")
+        raise ValueError("macro has a constant column: c, phi (and the plate pressure) must vary")
 
     x_scaler = MinMaxScaler().fit(x)
     y_t = _forward_micro(y, log_columns)
@@ -286,19 +310,21 @@ def fit_calibration(
         log_columns=log_columns,
         best_params=[dict(est.best_params_) for est in model.estimators_],
         cv_nmae=[float(-est.best_score_) for est in model.estimators_],
+        plate_target=plate_target,
     )
 
 
 def with_query_correction(cal: SVMCalibration, targets, offsets) -> SVMCalibration:
     """The calibration with a query correction: asked for ``targets`` (m, 2) in (kPa, deg),
-    its SVRs are queried at ``targets + offsets`` (the same units) instead.
+    its SVRs are queried at ``targets + offsets`` (the same units) instead. With a plate
+    target both are (m, 3): (c, phi, plate pressure in kPa).
 
     Between and around the targets the offset is the zero-mean Gaussian-process interpolant
     (scikit-learn, RBF kernel of length :data:`CORRECTION_LENGTH` in normalised units, not
     optimised), so it equals each measured offset at its target and fades to no correction
     away from all of them. Replaces any correction ``cal`` had.
     """
-    t = _as_macro(targets)
+    t = _as_macro(targets, cal.n_inputs)
     o = np.asarray(offsets, dtype=np.float64)
     if o.shape != t.shape or not np.all(np.isfinite(o)):
         raise ValueError(f"offsets must be finite with the targets' shape {t.shape}, got {o.shape}")
@@ -344,7 +370,8 @@ def predict_micro(cal: SVMCalibration, c_kpa, phi_deg, *, clip: bool = True) -> 
 
     ``c_kpa`` and ``phi_deg`` are scalars or equal-length 1-D arrays. With ``clip`` the
     normalised predictions are clipped to [0, 1], i.e. to the range of the training sets
-    (e.g. no negative stiffness from extrapolation).
+    (e.g. no negative stiffness from extrapolation). A calibration with a plate target is
+    queried at (c, phi, its target pressure at (c, phi)).
     """
     c = np.atleast_1d(np.asarray(c_kpa, dtype=np.float64))
     phi = np.atleast_1d(np.asarray(phi_deg, dtype=np.float64))
@@ -352,7 +379,9 @@ def predict_micro(cal: SVMCalibration, c_kpa, phi_deg, *, clip: bool = True) -> 
         raise ValueError(
             f"c_kpa and phi_deg must be scalars or equal-length 1-D, got {c.shape}, {phi.shape}"
         )
-    macro = _as_macro(np.column_stack([c, phi]))
+    target = getattr(cal, "plate_target", None)  # absent from calibrations saved before it
+    columns = [c, phi] if target is None else [c, phi, target.pressure_kpa(c, phi)]
+    macro = _as_macro(np.column_stack(columns), cal.n_inputs)
     out = cal.y_scaler.inverse_transform(_predict_normalised(cal, macro, clip))
     for j in cal.log_columns:
         out[:, j] = 10.0 ** out[:, j]
@@ -371,7 +400,7 @@ def normalised_mae(cal: SVMCalibration, macro, micro) -> float:
     This is the paper's MAE of 0.013: all parameters normalised to [0, 1] with the training
     set's MinMax scaling (log10 first for ``log_columns``); predictions are not clipped.
     """
-    x = _as_macro(macro)
+    x = _as_macro(macro, cal.n_inputs)
     y = _as_micro(micro, x.shape[0])
     if y.shape[1] != cal.n_outputs:
         raise ValueError(f"micro has {y.shape[1]} columns, the calibration {cal.n_outputs}")

@@ -283,6 +283,40 @@ properties:
             type: object
             default: {}
             description: ShearSettings fields to change; unknown fields are an error.
+      plate:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: >-
+          The plate pressure as a third calibration target (gspknn.calibration.plate): each
+          set also takes a plate sinkage test, the SVM maps (c, phi, p) back to the
+          micro-parameters, and a terrain is asked for the pressure of the bekker terrain's
+          Reece law at its (c, phi). Off by default (a plate test costs about two shear tests).
+        properties:
+          enabled: {type: boolean, default: false, description: Take the plate as a target.}
+          preset:
+            type: string
+            enum: [default, quick]
+            default: default
+            description: default (4500 grains, 0.8 m box) or quick (900 grains, 0.4 m box).
+          overrides:
+            type: object
+            default: {}
+            description: PlateSettings fields to change (gspknn.dem.plate); unknown fields are an error.
+          width:
+            type: number
+            exclusiveMinimum: 0
+            default: 0.15
+            description: Side of the square plate (m).
+          sinkage_m:
+            type: array
+            items: {type: number, minimum: 0}
+            minItems: 2
+            maxItems: 2
+            default: [0.05, 0.10]
+            description: >-
+              Sinkage window [z1, z2] (m) over which the plate's pressure and the target's are
+              averaged; z2 at most the plate's max_sinkage.
       replicates:
         type: integer
         minimum: 1

@@ -1,8 +1,9 @@
 # DEM micro-parameter calibration (paper section III-B): Latin-hypercube sets of the contact
-# parameters, one direct-shear job per set (its three pressures inside), the SVM that maps
-# (c, phi) back to the micro-parameters, its refinement near the Table I soils, and the round
-# trip on them. Each rule gets only the calibration keys it reads, so that a change to the
-# SVM or the refinement does not rerun the 80 shear jobs.
+# parameters, one direct-shear job per set (its three pressures inside; with
+# calibration.plate.enabled a plate-sinkage job per set as well), the SVM that maps (c, phi)
+# (and the plate pressure) back to the micro-parameters, its refinement near the Table I
+# soils, and the round trip on them. Each rule gets only the calibration keys it reads, so
+# that a change to the SVM or the refinement does not rerun the 80 shear jobs.
 
 
 rule calibration_design:
@@ -47,11 +48,45 @@ rule shear_test:
         " --out {output.record} --curves {output.curves} > {log} 2>&1"
 
 
+rule plate_test:
+    input:
+        design=rules.calibration_design.output.design,
+    output:
+        record="results/calibration/plate/set_{i}.parquet",
+    log:
+        "logs/plate_test/set_{i}.log",
+    benchmark:
+        f"{BENCHMARKS}/plate_test/set_{{i}}.tsv"
+    wildcard_constraints:
+        i="[0-9]+",
+    conda:
+        "../../envs/gspknn.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    params:
+        calibration=cfg_json_keys("calibration", "plate", "device"),
+        seed=config["seed"],
+    shell:
+        "gspknn plate --design {input.design} --set {wildcards.i}"
+        " --params {params.calibration:q} --seed {params.seed}"
+        " --out {output.record} > {log} 2>&1"
+
+
 rule calibrate_svm:
     input:
         records=expand(
             "results/calibration/shear/set_{i}.parquet",
             i=range(config["calibration"]["n_sets"]),
+        ),
+        plates=(
+            expand(
+                "results/calibration/plate/set_{i}.parquet",
+                i=range(config["calibration"]["n_sets"]),
+            )
+            if config["calibration"]["plate"]["enabled"]
+            else []
         ),
     output:
         table="results/calibration/table.parquet",
@@ -63,10 +98,14 @@ rule calibrate_svm:
     conda:
         "../../envs/gspknn.yaml"
     params:
-        calibration=cfg_json_keys("calibration", "n_sets", "n_train", "svm"),
+        calibration=cfg_json_keys("calibration", "n_sets", "n_train", "svm", "plate"),
         seed=config["seed"],
+        plates=lambda wildcards, input: (
+            f"--plates {' '.join(input.plates)}" if input.plates else ""
+        ),
     shell:
-        "gspknn calibrate --records {input.records} --params {params.calibration:q}"
+        "gspknn calibrate --records {input.records} {params.plates}"
+        " --params {params.calibration:q}"
         " --seed {params.seed} --out-table {output.table} --out-model {output.model}"
         " --out-metrics {output.metrics} --out-figure {output.figure} > {log} 2>&1"
 
@@ -95,6 +134,7 @@ rule refine_svm:
             "replicates",
             "pressures_kpa",
             "shear",
+            "plate",
             "device",
         ),
         seed=config["seed"],
@@ -118,7 +158,7 @@ rule roundtrip:
     threads: 15  # one process per soil and replicate, capped by --cores
     params:
         calibration=cfg_json_keys(
-            "calibration", "replicates", "pressures_kpa", "shear", "device"
+            "calibration", "replicates", "pressures_kpa", "shear", "plate", "device"
         ),
         seed=config["seed"],
     shell:

@@ -163,6 +163,7 @@ onstart:
     from gspknn.campaign import (
         estimate,
         experiments_to_run,
+        plates_done,
         records_done,
         shears_done,
         timed_seconds,
@@ -186,5 +187,11 @@ onstart:
                 Path(BENCHMARKS, "shear_test").glob("*.tsv")
             ),
             experiments=experiments_to_run(experiment_jobs()),
+            plates_done=plates_done(
+                Path("results"), config["calibration"], n_soils
+            ),
+            plate_timings=timed_seconds(
+                Path(BENCHMARKS, "plate_test").glob("*.tsv")
+            ),
         )
     )
