@@ -4,8 +4,14 @@
 #   snakemake -j2 --configfile config/quick.yaml config/plate.yaml
 # Each Latin-hypercube set also takes a plate sinkage test, the SVM maps (c, phi, p) back to
 # the micro-parameters, and a terrain is asked for the pressure of the bekker terrain's Reece
-# law at its (c, phi), so the DEM bed sinks as the Bekker-Wong soil does (gspknn.calibration.
-# plate; why: docs/dem_soil.md). A plate test costs about two shear tests on the CPU.
+# law at its (c, phi), so that the DEM bed sinks as the Bekker-Wong soil does
+# (gspknn.calibration.plate; why: docs/dem_soil.md). A plate job costs about two shear jobs on
+# the CPU (98-127 s against 55-70 s).
 calibration:
   plate:
     enabled: true
+  # The plate sees the rolling resistance that the shear box barely does, so the range reaches
+  # the 0.3 of the sets that carry the Reece pressure of soils 1-5 (docs/dem_soil.md; config.yaml
+  # stops at 0.15, where the shear test alone cannot place it).
+  ranges:
+    mu_r: [0.0, 0.3]

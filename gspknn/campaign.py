@@ -25,9 +25,10 @@ DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 460.0}
 # (docs/performance_history.md), which leaves out a job's process start.
 DEFAULT_SECONDS_PER_SHEAR = {"default": (110.0, 0.5), "quick": (8.0, 0.5)}
 # Seconds per plate sinkage job (``calibration.plate``: settle a bed, drive one plate) when
-# none has been timed, per preset; measured as `gspknn plate` jobs on the project's 2-core CPU
-# machine (2026-12-18, see PLATE_TIMING_NOTE in docs/dem_soil.md).
-DEFAULT_SECONDS_PER_PLATE = {"default": 135.0, "quick": 6.0}
+# none has been timed, per preset: `gspknn plate` jobs on the project's 2-core CPU machine,
+# 2026-12-18 (4bd8800), one at a time: default 98 and 127 s (4500 grains, a 0.15 m plate to
+# 0.1 m), quick 5-6 s (quick.yaml's 500 coarse grains, 6.1 s with the process start).
+DEFAULT_SECONDS_PER_PLATE = {"default": 115.0, "quick": 6.0}
 # The part of a test's job time (at one step throughout) that scales with the solver's step,
 # the bed's deposit (and the few seconds of process start and bed generation, which do not
 # scale); the rest, consolidation and shear, runs at ``shear_dt_fraction`` where one is set.
