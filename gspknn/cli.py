@@ -275,7 +275,7 @@ def run_calibrate(args: argparse.Namespace) -> None:
     import pandas as pd
 
     from gspknn.calibration import save_calibration
-    from gspknn.calibration.campaign import fig3, fit_svm, merge_plates, plate_target
+    from gspknn.calibration.campaign import fig3, fit_svm, merge_plates, plate_target_of
     from gspknn.io import (
         InputError,
         atomic_path,
@@ -286,7 +286,7 @@ def run_calibrate(args: argparse.Namespace) -> None:
     )
 
     params = validate_section("calibration", args.params)
-    target = plate_target(params)
+    target = plate_target_of(params)
     if (target is None) != (not args.plates):
         raise InputError(
             "--plates: plate records are needed with calibration.plate.enabled, and only then"

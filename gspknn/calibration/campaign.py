@@ -100,11 +100,6 @@ def plate_enabled(params: dict[str, Any]) -> bool:
     return bool(params.get("plate", {}).get("enabled", False))
 
 
-def macro_columns(params: dict[str, Any]) -> list[str]:
-    """The SVM's inputs in the calibration table: (c, phi), and the plate pressure."""
-    return ["c_kpa", "phi_deg"] + (["plate_kpa"] if plate_enabled(params) else [])
-
-
 def plate_record(
     micro: dict[str, float], params: dict[str, Any], seed: int, device: str
 ) -> dict[str, Any]:
@@ -199,7 +194,7 @@ def fit_on(
     return cal, metrics
 
 
-def plate_target(params: dict[str, Any]) -> PlateTarget | None:
+def plate_target_of(params: dict[str, Any]) -> PlateTarget | None:
     """The plate target of a ``calibration`` config, None unless ``plate.enabled``."""
     return PlateTarget.from_params(params["plate"]) if plate_enabled(params) else None
 
@@ -395,7 +390,7 @@ def refine_calibration(
     """
     shear = shear or shear_record
     train, test = split_sets(table, params["n_train"])
-    target = plate_target(params)
+    target = plate_target_of(params)
     cal0, metrics = fit_on(train, test, params["svm"], seed, target)
     targets = soils[["c_mean_kpa", "phi_mean_deg"]].to_numpy(dtype=float)
     misses = ["dc_kpa", "dphi_deg"]
