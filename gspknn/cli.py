@@ -187,33 +187,49 @@ def run_calibration_design(args: argparse.Namespace) -> None:
     write_parquet(micro_design(params["ranges"], params["n_sets"], args.seed), args.out)
 
 
-def add_shear(sub: argparse._SubParsersAction) -> None:
-    p = _parser("shear", sub, "Direct shear tests of one micro-parameter set; its (c, phi).")
+def _add_set_test(
+    sub: argparse._SubParsersAction, name: str, help_: str
+) -> argparse.ArgumentParser:
+    """A subcommand that tests one micro-parameter set of the calibration design."""
+    p = _parser(name, sub, help_)
     p.add_argument("--design", type=Path, required=True, help="Parquet of micro-parameter sets.")
     p.add_argument("--set", type=int, required=True, help="Row (set index) of the design.")
     p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
     p.add_argument("--seed", type=int, required=True, help="Master seed.")
     p.add_argument("--device", default=None, help="Override the config's Warp device.")
     p.add_argument("--out", type=Path, required=True, help="Parquet record (one row).")
-    p.add_argument("--curves", type=Path, required=True, help="Parquet shear curves.")
-    p.set_defaults(func=run_shear)
+    return p
 
 
-def run_shear(args: argparse.Namespace) -> None:
+def _design_set(args: argparse.Namespace, stream: int) -> tuple[dict[str, float], int]:
+    """The micro-parameters of set ``--set`` of ``--design``, and its seed in ``stream``."""
     import numpy as np
-    import pandas as pd
 
-    from gspknn.calibration.campaign import shear_record
     from gspknn.dem.params import MICRO_NAMES
-    from gspknn.io import InputError, read_parquet, write_parquet
+    from gspknn.io import InputError, read_parquet
 
-    params = validate_section("calibration", args.params)
     design = read_parquet(args.design)
     row = design[design["set"] == args.set] if "set" in design else design.iloc[:0]
     if row.empty:
         raise InputError(f"{args.design}: no micro-parameter set {args.set}")
     micro = {k: float(row.iloc[0][k]) for k in MICRO_NAMES}
-    seed = int(np.random.default_rng([args.seed, 32, args.set]).integers(2**31))
+    return micro, int(np.random.default_rng([args.seed, stream, args.set]).integers(2**31))
+
+
+def add_shear(sub: argparse._SubParsersAction) -> None:
+    p = _add_set_test(sub, "shear", "Direct shear tests of one micro-parameter set; its (c, phi).")
+    p.add_argument("--curves", type=Path, required=True, help="Parquet shear curves.")
+    p.set_defaults(func=run_shear)
+
+
+def run_shear(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from gspknn.calibration.campaign import shear_record
+    from gspknn.io import write_parquet
+
+    params = validate_section("calibration", args.params)
+    micro, seed = _design_set(args, 32)
     record, curves = shear_record(micro, params, seed, args.device or params["device"])
     record["set"] = args.set
     write_parquet(curves.assign(set=args.set), args.curves)
@@ -223,33 +239,20 @@ def run_shear(args: argparse.Namespace) -> None:
 
 
 def add_plate(sub: argparse._SubParsersAction) -> None:
-    p = _parser("plate", sub, "Plate sinkage test of one micro-parameter set; its pressure.")
-    p.add_argument("--design", type=Path, required=True, help="Parquet of micro-parameter sets.")
-    p.add_argument("--set", type=int, required=True, help="Row (set index) of the design.")
-    p.add_argument("--params", type=_json_arg, required=True, help="The calibration config.")
-    p.add_argument("--seed", type=int, required=True, help="Master seed.")
-    p.add_argument("--device", default=None, help="Override the config's Warp device.")
-    p.add_argument("--out", type=Path, required=True, help="Parquet record (one row).")
+    p = _add_set_test(sub, "plate", "Plate sinkage test of one micro-parameter set; its pressure.")
     p.set_defaults(func=run_plate)
 
 
 def run_plate(args: argparse.Namespace) -> None:
-    import numpy as np
     import pandas as pd
 
     from gspknn.calibration.campaign import plate_record
     from gspknn.calibration.plate import plate_settings
-    from gspknn.dem.params import MICRO_NAMES
-    from gspknn.io import InputError, read_parquet, write_parquet
+    from gspknn.io import write_parquet
 
     params = validate_section("calibration", args.params)
     plate_settings(params["plate"])  # bad settings end here, before any simulation
-    design = read_parquet(args.design)
-    row = design[design["set"] == args.set] if "set" in design else design.iloc[:0]
-    if row.empty:
-        raise InputError(f"{args.design}: no micro-parameter set {args.set}")
-    micro = {k: float(row.iloc[0][k]) for k in MICRO_NAMES}
-    seed = int(np.random.default_rng([args.seed, 35, args.set]).integers(2**31))
+    micro, seed = _design_set(args, 35)
     record = plate_record(micro, params, seed, args.device or params["device"])
     record["set"] = args.set
     write_parquet(pd.DataFrame([record]), args.out)
