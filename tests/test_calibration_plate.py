@@ -214,7 +214,13 @@ def test_plate_record_on_the_quick_bed_and_its_cli(tmp_path, capsys, monkeypatch
     assert main([*args, "--out", str(tmp_path / "p.parquet")]) == 0
     out = pd.read_parquet(tmp_path / "p.parquet")
     assert out["set"].tolist() == [0] and out["plate_status"].tolist() == ["ok"]
-    # bad settings end before any simulation, with nothing written
+    # a set the design does not hold, and bad settings, end before any simulation, with
+    # nothing written
+    missing = [*args, "--out", str(tmp_path / "none.parquet")]
+    missing[missing.index("--set") + 1] = "5"
+    assert main(missing) == EXIT_BAD_INPUT
+    assert "no micro-parameter set 5" in capsys.readouterr().err
+    assert not (tmp_path / "none.parquet").exists()
     bad = {**QUICK_PLATE, "sinkage_m": [0.05, 0.2]}
     args[args.index("--params") + 1] = json.dumps({"plate": bad})
     assert main([*args, "--out", str(tmp_path / "bad.parquet")]) == EXIT_BAD_INPUT
