@@ -284,6 +284,22 @@ def estimate(
     return "; ".join(parts) + f"; in all about {wall / 60:.0f} min"
 
 
+def _lab_jobs(
+    n: int,
+    done: int,
+    timings: list[float] | None,
+    default: float,
+    default_source: str,
+    what: str,
+    cores: int,
+) -> tuple[float, int, float, str]:
+    """Wall seconds of the ``n - done`` laboratory jobs still to do (``what``: "shear jobs",
+    "plate jobs") on ``cores``, their count, the seconds per job and where those come from."""
+    todo = max(n - done, 0)
+    per_job, src = _per_job(timings, default, default_source, what)
+    return todo * per_job / cores, todo, per_job, src
+
+
 def _shears(
     calibration: dict[str, Any],
     n_soils: int,
@@ -292,18 +308,19 @@ def _shears(
     cores: int,
 ) -> tuple[float, str]:
     n_shear = planned_shears(calibration, n_soils)
-    shear_todo = max(n_shear - shears_done, 0)
     preset = calibration["shear"]["preset"]
-    per_shear, src = _per_job(
+    seconds, todo, per_shear, src = _lab_jobs(
+        n_shear,
+        shears_done,
         shear_timings,
         default_seconds_per_shear(calibration),
         f"default for the {preset} preset at {_steps_label(calibration)}",
         "shear jobs",
+        cores,
     )
-    shear_seconds = shear_todo * per_shear / cores
-    return shear_seconds, (
-        f"calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
-        f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min"
+    return seconds, (
+        f"calibration: {n_shear} shear tests ({shears_done} done, {todo} to run) "
+        f"at {per_shear:.0f} s each ({src}): about {seconds / 60:.0f} min"
     )
 
 
@@ -315,15 +332,16 @@ def _plates(
     cores: int,
 ) -> tuple[float, str]:
     n_plate = planned_plates(calibration, n_soils)
-    todo = max(n_plate - plates_done, 0)
     preset = calibration["plate"]["preset"]
-    per_plate, src = _per_job(
+    seconds, todo, per_plate, src = _lab_jobs(
+        n_plate,
+        plates_done,
         plate_timings,
         DEFAULT_SECONDS_PER_PLATE[preset],
         f"default for the {preset} preset",
         "plate jobs",
+        cores,
     )
-    seconds = todo * per_plate / cores
     return seconds, (
         f"plate tests: {n_plate} ({plates_done} done, {todo} to run) at {per_plate:.0f} s "
         f"each ({src}): about {seconds / 60:.0f} min"
