@@ -390,7 +390,7 @@ def run_roundtrip(args: argparse.Namespace) -> None:
     soils = read_soil_table(args.soil_table)
     device = args.device or params["device"]
     table = roundtrip(cal, soils, params, args.seed, device, n_jobs=args.jobs)
-    write_text(table.to_csv(index=False, float_format="%.4g"), args.out)
+    write_text(table.to_csv(index=False, float_format="%.6g"), args.out)
     columns = ["soil_id", "dc_kpa", "dc_ci95_kpa", "dphi_deg", "dphi_ci95_deg", "within_goal"]
     columns += ["goal_verdict"] + (["plate_kpa", "plate_ratio"] if "plate_kpa" in table else [])
     log.info("round trip:\n%s", table[columns].to_string())
