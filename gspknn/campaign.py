@@ -49,6 +49,13 @@ DEFAULT_SECONDS_PER_EXPERIMENT = {
 # SolverSettings' default dt_fraction (gspknn.dem.solver; not imported here, which would load
 # Warp when the workflow starts; tests/test_campaign.py checks that the two agree)
 SOLVER_DT_FRACTION = 0.5
+# Each shear preset's box length (m) and grain count (ShearSettings and ShearSettings.quick;
+# the same check). A bigger box (``overrides`` length, n_particles) costs grains x steps: the
+# deposit scales with the grains, the consolidation and shear with the grains and the travel
+# (``shear_strain`` x length at the same shear speed). A 1.2 m box of 10 000 grains, deposited
+# at 0.5 and sheared at 1.0: 0.5 x 4 + 0.5 x 8 = 6.0 times the 0.6 m box, against 7.5 measured
+# (168 s against 22.5 s, bench_shear.py --scale 1 2, 2026-12-24) and 6.4-7.2 on 2026-12-18.
+PRESET_BOX = {"default": (0.6, 2500), "quick": (0.3, 500)}
 
 
 def solver_dt_fraction(calibration: dict[str, Any]) -> float:
@@ -68,18 +75,28 @@ def shear_phase_dt_fraction(calibration: dict[str, Any]) -> float:
 def default_seconds_per_shear(calibration: dict[str, Any]) -> float:
     """Seconds per shear test of a ``calibration`` config when none has been timed: the
     preset's measured time scaled to its steps, the deposit (``DEPOSIT_SHARE`` of the time at
-    the measured step) to the solver's, the rest to the shear phases'."""
-    seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR[calibration["shear"]["preset"]]
-    deposit = DEPOSIT_SHARE * measured_at / solver_dt_fraction(calibration)
-    shear = (1.0 - DEPOSIT_SHARE) * measured_at / shear_phase_dt_fraction(calibration)
-    return seconds * (deposit + shear)
+    the measured step) to the solver's, the rest to the shear phases', and both to the box's
+    size where the overrides change it (``PRESET_BOX``)."""
+    preset = calibration["shear"]["preset"]
+    seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR[preset]
+    length0, grains0 = PRESET_BOX[preset]
+    overrides = calibration["shear"].get("overrides", {})
+    grains = float(overrides.get("n_particles", grains0)) / grains0
+    travel = float(overrides.get("length", length0)) / length0
+    deposit = DEPOSIT_SHARE * grains * measured_at / solver_dt_fraction(calibration)
+    shear = (1.0 - DEPOSIT_SHARE) * grains * travel * measured_at
+    return seconds * (deposit + shear / shear_phase_dt_fraction(calibration))
 
 
 def _steps_label(calibration: dict[str, Any]) -> str:
     dep, shear = solver_dt_fraction(calibration), shear_phase_dt_fraction(calibration)
-    if dep == shear:
-        return f"dt_fraction {dep:g}"
-    return f"dt_fraction {dep:g}, sheared at {shear:g}"
+    label = f"dt_fraction {dep:g}" if dep == shear else f"dt_fraction {dep:g}, sheared at {shear:g}"
+    length0, grains0 = PRESET_BOX[calibration["shear"]["preset"]]
+    overrides = calibration["shear"].get("overrides", {})
+    length, grains = overrides.get("length", length0), overrides.get("n_particles", grains0)
+    if (length, grains) != (length0, grains0):
+        label += f", in a {length:g} m box of {grains} grains"
+    return label
 
 
 def planned_runs(sampling: dict[str, Any]) -> int:

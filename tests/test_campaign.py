@@ -9,6 +9,7 @@ from gspknn.campaign import (
     DEFAULT_SECONDS_PER_RUN,
     DEFAULT_SECONDS_PER_SHEAR,
     DEPOSIT_SHARE,
+    PRESET_BOX,
     SOLVER_DT_FRACTION,
     default_seconds_per_shear,
     estimate,
@@ -99,6 +100,28 @@ def test_default_shear_time_scales_with_the_dem_step() -> None:
     assert 0.0 < DEPOSIT_SHARE < 0.5
     line = estimate(SAMPLING, "bekker", cores=2, calibration={**CALIBRATION, "shear": split})
     assert "default for the default preset at dt_fraction 0.5, sheared at 1" in line
+
+
+def test_default_shear_time_scales_with_the_box() -> None:
+    from gspknn.dem import ShearSettings
+
+    for preset, settings in (("default", ShearSettings()), ("quick", ShearSettings.quick())):
+        assert PRESET_BOX[preset] == (settings.length, settings.n_particles)
+    base = {"preset": "default", "overrides": {"shear_dt_fraction": 1.0}}
+    t0 = default_seconds_per_shear({"shear": base})
+    big = {"preset": "default", "overrides": {"shear_dt_fraction": 1.0, "length": 1.2,
+                                               "width": 1.2, "n_particles": 10000}}  # fmt: skip
+    t_big = default_seconds_per_shear({"shear": big})
+    # the deposit (DEPOSIT_SHARE of the time at 0.5) x 4 grains, the rest x 4 grains x 2 travel
+    share = DEPOSIT_SHARE / (DEPOSIT_SHARE + (1.0 - DEPOSIT_SHARE) / 2.0)
+    assert t_big / t0 == pytest.approx(4.0 * share + 8.0 * (1.0 - share))
+    assert t_big / t0 == pytest.approx(7.5, rel=0.25)  # measured (bench_shear.py --scale 1 2)
+    more_grains = {"preset": "default", "overrides": {"n_particles": 5000}}
+    assert default_seconds_per_shear({"shear": more_grains}) == pytest.approx(
+        2.0 * default_seconds_per_shear({"shear": {"preset": "default"}})
+    )
+    line = estimate(SAMPLING, "bekker", cores=2, calibration={**CALIBRATION, "shear": big})
+    assert "in a 1.2 m box of 10000 grains" in line
 
 
 def test_records_done_counts_the_sampled_terrains_only(tmp_path) -> None:
