@@ -48,6 +48,22 @@ def test_plate_overlay_adds_a_plate_job_per_set(tmp_path) -> None:
     assert "plate tests" not in out
 
 
+def test_largebox_overlay_shears_in_the_large_box(tmp_path) -> None:
+    wd = copy_workflow(tmp_path)
+    large = ["--configfile", "config/largebox.yaml"]
+    res = run_snakemake(wd, "-n", "-j2", "calibration", *large)
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    shear = out[out.index("gspknn shear") :].split("\n")[0]
+    # merged over config.yaml's overrides, which stay
+    for field in ('"length":1.2', '"width":1.2', '"n_particles":10000', '"shear_dt_fraction":1.0'):
+        assert field in shear, shear
+    res = run_snakemake(wd, "-j1", "results/calibration/micro_sets.parquet", *large)
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    assert "at dt_fraction 0.5, sheared at 1, in a 1.2 m box of 10000 grains" in out
+
+
 def test_lint_is_clean(tmp_path) -> None:
     wd = copy_workflow(tmp_path)
     res = run_snakemake(wd, "--lint")
