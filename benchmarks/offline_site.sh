@@ -2,7 +2,7 @@
 # Pack what a GPU machine without network access lacks to run the benchmarks (Warp, Pinocchio
 # with its cmeel libraries, jsonschema) as one pruned, xz-compressed site folder for another
 # CPython, split into parts small enough to carry one per call (headers, static libraries,
-# tests, examples and shared libraries that nothing links are left out: 787 MB -> 124 MB).
+# tests, examples and shared libraries that nothing links are left out: 787 MB -> 125 MB).
 #
 #   benchmarks/offline_site.sh 3.12 /tmp/site312 62000000     # -> /tmp/site312.part_aa, _ab, ...
 #

@@ -72,17 +72,22 @@ def shear_phase_dt_fraction(calibration: dict[str, Any]) -> float:
     return solver_dt_fraction(calibration) if f is None else float(f)
 
 
+def shear_box(calibration: dict[str, Any]) -> tuple[float, int, float, int]:
+    """The box length (m) and grain count of a ``calibration`` config's shear tests, then its
+    preset's (``PRESET_BOX``): ``overrides`` may change the first two."""
+    length0, grains0 = PRESET_BOX[calibration["shear"]["preset"]]
+    overrides = calibration["shear"].get("overrides", {})
+    return overrides.get("length", length0), overrides.get("n_particles", grains0), length0, grains0
+
+
 def default_seconds_per_shear(calibration: dict[str, Any]) -> float:
     """Seconds per shear test of a ``calibration`` config when none has been timed: the
     preset's measured time scaled to its steps, the deposit (``DEPOSIT_SHARE`` of the time at
     the measured step) to the solver's, the rest to the shear phases', and both to the box's
     size where the overrides change it (``PRESET_BOX``)."""
-    preset = calibration["shear"]["preset"]
-    seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR[preset]
-    length0, grains0 = PRESET_BOX[preset]
-    overrides = calibration["shear"].get("overrides", {})
-    grains = float(overrides.get("n_particles", grains0)) / grains0
-    travel = float(overrides.get("length", length0)) / length0
+    seconds, measured_at = DEFAULT_SECONDS_PER_SHEAR[calibration["shear"]["preset"]]
+    length, n_grains, length0, grains0 = shear_box(calibration)
+    grains, travel = float(n_grains) / grains0, float(length) / length0
     deposit = DEPOSIT_SHARE * grains * measured_at / solver_dt_fraction(calibration)
     shear = (1.0 - DEPOSIT_SHARE) * grains * travel * measured_at
     return seconds * (deposit + shear / shear_phase_dt_fraction(calibration))
@@ -91,9 +96,7 @@ def default_seconds_per_shear(calibration: dict[str, Any]) -> float:
 def _steps_label(calibration: dict[str, Any]) -> str:
     dep, shear = solver_dt_fraction(calibration), shear_phase_dt_fraction(calibration)
     label = f"dt_fraction {dep:g}" if dep == shear else f"dt_fraction {dep:g}, sheared at {shear:g}"
-    length0, grains0 = PRESET_BOX[calibration["shear"]["preset"]]
-    overrides = calibration["shear"].get("overrides", {})
-    length, grains = overrides.get("length", length0), overrides.get("n_particles", grains0)
+    length, grains, length0, grains0 = shear_box(calibration)
     if (length, grains) != (length0, grains0):
         label += f", in a {length:g} m box of {grains} grains"
     return label
@@ -301,22 +304,6 @@ def estimate(
     return "; ".join(parts) + f"; in all about {wall / 60:.0f} min"
 
 
-def _lab_jobs(
-    n: int,
-    done: int,
-    timings: list[float] | None,
-    default: float,
-    default_source: str,
-    what: str,
-    cores: int,
-) -> tuple[float, int, float, str]:
-    """Wall seconds of the ``n - done`` laboratory jobs still to do (``what``: "shear jobs",
-    "plate jobs") on ``cores``, their count, the seconds per job and where those come from."""
-    todo = max(n - done, 0)
-    per_job, src = _per_job(timings, default, default_source, what)
-    return todo * per_job / cores, todo, per_job, src
-
-
 def _shears(
     calibration: dict[str, Any],
     n_soils: int,
@@ -325,19 +312,18 @@ def _shears(
     cores: int,
 ) -> tuple[float, str]:
     n_shear = planned_shears(calibration, n_soils)
+    shear_todo = max(n_shear - shears_done, 0)
     preset = calibration["shear"]["preset"]
-    seconds, todo, per_shear, src = _lab_jobs(
-        n_shear,
-        shears_done,
+    per_shear, src = _per_job(
         shear_timings,
         default_seconds_per_shear(calibration),
         f"default for the {preset} preset at {_steps_label(calibration)}",
         "shear jobs",
-        cores,
     )
-    return seconds, (
-        f"calibration: {n_shear} shear tests ({shears_done} done, {todo} to run) "
-        f"at {per_shear:.0f} s each ({src}): about {seconds / 60:.0f} min"
+    shear_seconds = shear_todo * per_shear / cores
+    return shear_seconds, (
+        f"calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
+        f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min"
     )
 
 
@@ -349,16 +335,15 @@ def _plates(
     cores: int,
 ) -> tuple[float, str]:
     n_plate = planned_plates(calibration, n_soils)
+    todo = max(n_plate - plates_done, 0)
     preset = calibration["plate"]["preset"]
-    seconds, todo, per_plate, src = _lab_jobs(
-        n_plate,
-        plates_done,
+    per_plate, src = _per_job(
         plate_timings,
         DEFAULT_SECONDS_PER_PLATE[preset],
         f"default for the {preset} preset",
         "plate jobs",
-        cores,
     )
+    seconds = todo * per_plate / cores
     return seconds, (
         f"plate tests: {n_plate} ({plates_done} done, {todo} to run) at {per_plate:.0f} s "
         f"each ({src}): about {seconds / 60:.0f} min"
