@@ -7,7 +7,9 @@
 # Bekker-Wong soil best reads soil 1 only here (docs/dem_soil.md, "What carries the sheared
 # friction angle" and "The plate pressure as a third calibration target"). The refinement and
 # the round trip shear in the same box. A shear job costs about 7.5 times the small box's
-# (168 s against 22.5 s on the 2-core CPU, 2026-12-24): the 80 sets take about 2 h there.
+# (168 s against 22.5 s on the 2-core CPU, 2026-12-24): the 80 sets take about 2 h there. With
+# config/plate.yaml, 40 sets and one replicate took 118.5 min there (shear jobs median 128 s,
+# two at a time; soil 1's round-trip pick within the goal and its plate; docs/dem_soil.md).
 calibration:
   shear:
     overrides:
