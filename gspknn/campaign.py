@@ -93,7 +93,8 @@ def default_seconds_per_shear(calibration: dict[str, Any]) -> float:
     return seconds * (deposit + shear / shear_phase_dt_fraction(calibration))
 
 
-def _steps_label(calibration: dict[str, Any]) -> str:
+def _shear_label(calibration: dict[str, Any]) -> str:
+    """The DEM steps of the default shear time, and the box where the overrides change it."""
     dep, shear = solver_dt_fraction(calibration), shear_phase_dt_fraction(calibration)
     label = f"dt_fraction {dep:g}" if dep == shear else f"dt_fraction {dep:g}, sheared at {shear:g}"
     length, grains, length0, grains0 = shear_box(calibration)
@@ -312,18 +313,18 @@ def _shears(
     cores: int,
 ) -> tuple[float, str]:
     n_shear = planned_shears(calibration, n_soils)
-    shear_todo = max(n_shear - shears_done, 0)
+    todo = max(n_shear - shears_done, 0)
     preset = calibration["shear"]["preset"]
     per_shear, src = _per_job(
         shear_timings,
         default_seconds_per_shear(calibration),
-        f"default for the {preset} preset at {_steps_label(calibration)}",
+        f"default for the {preset} preset at {_shear_label(calibration)}",
         "shear jobs",
     )
-    shear_seconds = shear_todo * per_shear / cores
-    return shear_seconds, (
-        f"calibration: {n_shear} shear tests ({shears_done} done, {shear_todo} to run) "
-        f"at {per_shear:.0f} s each ({src}): about {shear_seconds / 60:.0f} min"
+    seconds = todo * per_shear / cores
+    return seconds, (
+        f"calibration: {n_shear} shear tests ({shears_done} done, {todo} to run) "
+        f"at {per_shear:.0f} s each ({src}): about {seconds / 60:.0f} min"
     )
 
 
