@@ -35,6 +35,18 @@ def test_micro_design_is_a_latin_hypercube_over_the_ranges() -> None:
     pd.testing.assert_frame_equal(d, micro_design(ranges, 80, seed=1))
 
 
+def test_micro_design_fixes_a_zero_width_range() -> None:
+    ranges = dict(load_config()["calibration"]["ranges"], mu_r=[0.3, 0.3])
+    d = micro_design(ranges, 40, seed=1)
+    assert list(d.columns) == ["set", *MICRO_NAMES]
+    assert np.all(d["mu_r"] == 0.3)
+    for k in set(MICRO_NAMES) - {"mu_r"}:  # the hypercube spans the other six
+        lo, hi = ranges[k]
+        assert sorted(np.floor((d[k] - lo) / (hi - lo) * 40).astype(int)) == list(range(40))
+    with pytest.raises(ValueError, match="every range has zero width"):
+        micro_design({k: [1.0, 1.0] for k in MICRO_NAMES}, 4, seed=1)
+
+
 def test_shear_presets_and_overrides() -> None:
     assert shear_settings({"preset": "quick"}).n_particles == 500
     assert (

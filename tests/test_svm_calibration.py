@@ -93,6 +93,26 @@ def test_calibration_recovers_synthetic_map(cal, data):
     np.testing.assert_allclose(pred[:, 4], yt[:, 4], atol=0.02)  # friction coefficient mu
 
 
+def test_fixed_column_is_kept_not_fitted(cal, data):
+    """A micro-parameter held at one value over the design (a zero-width range, e.g. the
+    rolling resistance set as a shape parameter) comes back exactly, the other columns are
+    fitted as if it were not there, and the normalised MAE leaves it out."""
+    (x, y), (xt, yt) = data
+    insert = lambda a, v: np.insert(a, 2, v, axis=1)  # noqa: E731
+    calf = fit_calibration(x, insert(y, 0.3), 0, n_iter=10, log_columns=(0,))
+    ref = fit_calibration(x, y, 0, n_iter=10, log_columns=(0,))
+    assert calf.n_outputs == 6 and calf.fixed == {2: 0.3}
+    assert calf.best_params[2] == {"fixed": 0.3} and np.isnan(calf.cv_nmae[2])
+    pred, want = predict_micro(calf, xt[:, 0], xt[:, 1]), predict_micro(ref, xt[:, 0], xt[:, 1])
+    assert np.all(pred[:, 2] == 0.3)
+    np.testing.assert_allclose(np.delete(pred, 2, axis=1), want, rtol=1e-12)
+    assert normalised_mae(calf, xt, insert(yt, 0.3)) == pytest.approx(normalised_mae(ref, xt, yt))
+    # a test set off the fixed value does not enter the MAE (no range to normalise by)
+    assert normalised_mae(calf, xt, insert(yt, 0.5)) == pytest.approx(normalised_mae(ref, xt, yt))
+    with pytest.raises(ValueError, match="no varying column"):
+        fit_calibration(x, np.ones((len(x), 3)), 0, n_iter=2)
+
+
 def test_predict_micro_shapes_and_clip(cal, data):
     (x, y), _ = data
     assert predict_micro(cal, 8.0, 30.0).shape == (1, 5)

@@ -64,6 +64,17 @@ def test_largebox_overlay_shears_in_the_large_box(tmp_path) -> None:
     assert "at dt_fraction 0.5, sheared at 1, in a 1.2 m box of 10000 grains" in out
 
 
+def test_rolling_overlay_fixes_the_rolling_resistance(tmp_path) -> None:
+    import pandas as pd
+
+    wd = copy_workflow(tmp_path)
+    cfg = ["--configfile", "config/quick.yaml", "config/rolling.yaml"]
+    res = run_snakemake(wd, "-j1", "results/calibration/micro_sets.parquet", *cfg)
+    assert res.returncode == 0, res.stdout + res.stderr
+    design = pd.read_parquet(wd / "results" / "calibration" / "micro_sets.parquet")
+    assert (design["mu_r"] == 0.3).all() and design["mu"].nunique() == len(design)
+
+
 def test_lint_is_clean(tmp_path) -> None:
     wd = copy_workflow(tmp_path)
     res = run_snakemake(wd, "--lint")

@@ -36,17 +36,26 @@ LOG_COLUMNS = ("kn", "ks")
 
 
 def micro_design(ranges: dict[str, list[float]], n: int, seed: int) -> pd.DataFrame:
-    """``n`` micro-parameter sets by Latin hypercube (scipy.stats.qmc) over ``ranges``."""
+    """``n`` micro-parameter sets by Latin hypercube (scipy.stats.qmc) over ``ranges``.
+
+    A range of zero width ([v, v]) fixes its parameter at v in every set: the hypercube spans
+    the others, and the SVM keeps the fixed one as it is (``SVMCalibration.fixed``).
+    """
     names = [k for k in MICRO_NAMES if k in ranges]
     missing = sorted(set(MICRO_NAMES) - set(names))
     if missing:
         raise ValueError(f"calibration.ranges: missing {missing}")
-    lo = np.array([ranges[k][0] for k in names], dtype=float)
-    hi = np.array([ranges[k][1] for k in names], dtype=float)
-    u = qmc.LatinHypercube(d=len(names), rng=np.random.default_rng([seed, _STREAM_DESIGN])).random(
-        n
-    )
-    df = pd.DataFrame(qmc.scale(u, lo, hi), columns=names)
+    free = [k for k in names if ranges[k][0] != ranges[k][1]]
+    if not free:
+        raise ValueError("calibration.ranges: every range has zero width, nothing to sample")
+    lo = np.array([ranges[k][0] for k in free], dtype=float)
+    hi = np.array([ranges[k][1] for k in free], dtype=float)
+    u = qmc.LatinHypercube(d=len(free), rng=np.random.default_rng([seed, _STREAM_DESIGN])).random(n)
+    df = pd.DataFrame(qmc.scale(u, lo, hi), columns=free)
+    for k in names:
+        if k not in free:
+            df[k] = float(ranges[k][0])
+    df = df[names]
     df.insert(0, "set", np.arange(n, dtype=np.int64))
     return df
 

@@ -193,7 +193,11 @@ class SVMCalibration:
     when set, shifts each normalised query (c, phi) before the SVRs see it
     (:func:`with_query_correction`). ``similarity``, when set to (r_from, r_to), rescales the
     predictions from the grains the shear sets were run with to similar grains
-    (:func:`similar_calibration`).
+    (:func:`similar_calibration`). ``fixed`` maps the index of each micro-parameter that held
+    one value over all the training sets (a range of zero width in the design, e.g. the
+    rolling resistance set as a shape parameter) to that value: it is not fitted, the SVRs,
+    ``y_scaler`` and the normalised MAE cover the other columns, and every prediction returns
+    it.
     """
 
     x_scaler: MinMaxScaler
@@ -205,15 +209,25 @@ class SVMCalibration:
     query_correction: GaussianProcessRegressor | None = None
     similarity: tuple[float, float] | None = None
     plate_target: PlateTarget | None = None
+    fixed: dict[int, float] = field(default_factory=dict)
 
     @property
     def n_outputs(self) -> int:
-        return len(self.model.estimators_)
+        return len(self.model.estimators_) + len(_fixed(self))
 
     @property
     def n_inputs(self) -> int:
         """2 for (c, phi); 3 with the plate pressure (``plate_target`` set)."""
         return int(self.x_scaler.n_features_in_)
+
+
+def _fixed(cal: SVMCalibration) -> dict[int, float]:
+    return getattr(cal, "fixed", {})  # absent from calibrations saved before it
+
+
+def _free_columns(cal: SVMCalibration) -> list[int]:
+    fixed = _fixed(cal)
+    return [j for j in range(cal.n_outputs) if j not in fixed]
 
 
 def _as_macro(macro, n_inputs: int | None = None) -> np.ndarray:
@@ -270,7 +284,9 @@ def fit_calibration(
 
     Per output column: ``RandomizedSearchCV`` with ``n_iter`` draws from ``search_space``
     (default :func:`default_search_space`), ``cv``-fold shuffled K-fold, scored by the mean
-    absolute error in normalised units.
+    absolute error in normalised units. A column that holds one value in every row is not
+    fitted but kept as that value (``SVMCalibration.fixed``); its ``best_params`` entry is
+    ``{"fixed": value}`` and its ``cv_nmae`` NaN.
     """
     x = _as_macro(macro)
     y = _as_micro(micro, x.shape[0])
@@ -288,8 +304,14 @@ def fit_calibration(
     if np.any(np.ptp(x, axis=0) == 0):
         raise ValueError("macro has a constant column: c, phi (and the plate pressure) must vary")
 
+    constant = np.ptp(y, axis=0) == 0
+    if np.all(constant):
+        raise ValueError("micro has no varying column: every micro-parameter is fixed")
+    fixed = {int(j): float(y[0, j]) for j in np.flatnonzero(constant)}
+    free = np.flatnonzero(~constant)
+
     x_scaler = MinMaxScaler().fit(x)
-    y_t = _forward_micro(y, log_columns)
+    y_t = _forward_micro(y, log_columns)[:, free]
     y_scaler = MinMaxScaler().fit(y_t)
     xn, yn = x_scaler.transform(x), y_scaler.transform(y_t)
     search = RandomizedSearchCV(
@@ -303,14 +325,21 @@ def fit_calibration(
         error_score="raise",
     )
     model = MultiOutputRegressor(search).fit(xn, yn)
+    fitted = dict(zip(free.tolist(), model.estimators_, strict=True))
     return SVMCalibration(
         x_scaler=x_scaler,
         y_scaler=y_scaler,
         model=model,
         log_columns=log_columns,
-        best_params=[dict(est.best_params_) for est in model.estimators_],
-        cv_nmae=[float(-est.best_score_) for est in model.estimators_],
+        best_params=[
+            {"fixed": fixed[j]} if j in fixed else dict(fitted[j].best_params_)
+            for j in range(y.shape[1])
+        ],
+        cv_nmae=[
+            float("nan") if j in fixed else float(-fitted[j].best_score_) for j in range(y.shape[1])
+        ],
         plate_target=plate_target,
+        fixed=fixed,
     )
 
 
@@ -382,8 +411,13 @@ def predict_micro(cal: SVMCalibration, c_kpa, phi_deg, *, clip: bool = True) -> 
     target = getattr(cal, "plate_target", None)  # absent from calibrations saved before it
     columns = [c, phi] if target is None else [c, phi, target.pressure_kpa(c, phi)]
     macro = _as_macro(np.column_stack(columns), cal.n_inputs)
-    out = cal.y_scaler.inverse_transform(_predict_normalised(cal, macro, clip))
-    for j in cal.log_columns:
+    out = np.empty((macro.shape[0], cal.n_outputs))
+    out[:, _free_columns(cal)] = cal.y_scaler.inverse_transform(
+        _predict_normalised(cal, macro, clip)
+    )
+    for j, value in _fixed(cal).items():
+        out[:, j] = value
+    for j in set(cal.log_columns) - set(_fixed(cal)):
         out[:, j] = 10.0 ** out[:, j]
     similarity = getattr(cal, "similarity", None)  # absent from calibrations saved before it
     if similarity is not None:
@@ -398,13 +432,14 @@ def normalised_mae(cal: SVMCalibration, macro, micro) -> float:
     """Mean absolute error over samples and outputs in the [0, 1]-normalised micro units.
 
     This is the paper's MAE of 0.013: all parameters normalised to [0, 1] with the training
-    set's MinMax scaling (log10 first for ``log_columns``); predictions are not clipped.
+    set's MinMax scaling (log10 first for ``log_columns``); predictions are not clipped. The
+    ``fixed`` columns, which have no range to normalise by, are left out.
     """
     x = _as_macro(macro, cal.n_inputs)
     y = _as_micro(micro, x.shape[0])
     if y.shape[1] != cal.n_outputs:
         raise ValueError(f"micro has {y.shape[1]} columns, the calibration {cal.n_outputs}")
-    yn = cal.y_scaler.transform(_forward_micro(y, cal.log_columns))
+    yn = cal.y_scaler.transform(_forward_micro(y, cal.log_columns)[:, _free_columns(cal)])
     return float(np.mean(np.abs(_predict_normalised(cal, x, clip=False) - yn)))
 
 
