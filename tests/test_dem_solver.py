@@ -354,6 +354,40 @@ def test_a_body_outrunning_its_skin_stops_the_run() -> None:
     assert err.value.cause == "skin" and "the 5 steps up to" in str(err.value)
 
 
+def test_a_grain_outrunning_its_skin_stops_the_run_and_is_named() -> None:
+    """A free grain thrown fast enough to cross its whole skin budget in one step (under the
+    speed limit) stops the run at the read-back; the error names it and its speed, so that a
+    grain thrown fast can be told from a blow-up."""
+    x = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    r = np.array([0.02, 0.02])
+    settings = SolverSettings(gravity=(0, 0, 0), max_kinetic_energy=1e3)
+    s = DemSolver(x, r, 2500.0, MICRO, [], settings, "cpu")
+    speed = 1.5 * s.max_disp / (s.substeps * s.dt)  # 1.5 budgets in one step
+    assert speed < s.settings.max_speed
+    s.set_velocities(np.array([[0.0, 0.0, 0.0], [0.0, speed, 0.0]]))
+    with pytest.raises(SimulationUnstable, match="since the last neighbour rebuild") as err:
+        s.step(1)
+    assert err.value.cause == "skin"
+    assert f"grain 1 (r = 0.02 m), at (0.5, {1.5 * s.max_disp:.4g}, 0) m" in str(err.value)
+    assert f"moving at {speed:.3g} m/s" in str(err.value)
+
+
+def test_a_grain_falling_fast_asks_for_its_rebuild_in_time() -> None:
+    """A grain accelerating through half its skin budget per step (as one falling through a
+    deposit): the guard asks for a rebuild where the grain will cross its share of the budget
+    within the next step, not only once it has, so the run goes on until the grain crosses the
+    whole budget in one step. (Asking only after the crossing, it stopped at 0.51 budgets per
+    step, step 95 here.) It falls as g t^2 / 2."""
+    g = 200.0
+    settings = SolverSettings(gravity=(0, 0, -g), max_kinetic_energy=1e3)
+    s = DemSolver(np.zeros((1, 3)), np.array([0.02]), 2500.0, MICRO, [], settings, "cpu")
+    step = s.substeps * s.dt
+    s.step(150)
+    assert g * s.time * step / s.max_disp > 0.75  # budgets per step at the end
+    assert s.n_rebuilds > 20
+    np.testing.assert_allclose(s.positions()[0, 2], -0.5 * g * s.time**2, rtol=2e-3)
+
+
 def test_half_list_holds_a_crowded_particle() -> None:
     """Particle 0 has 12 touching neighbours (FCC shell), all of higher index, and 6 walls
     through it: 18 entries of its half list, more than the 16 slots that once overflowed under

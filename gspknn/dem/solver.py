@@ -611,12 +611,18 @@ def guard_state(
     max_speed: float,
     max_disp: float,
     rebuild_disp: float,
+    lookahead: float,
     flags: wp.array[wp.int32],
     values: wp.array[float],
     energy: wp.array[float],
 ):
     """Flag non-finite states, speeding particles, skin overruns and the need for a neighbour
-    rebuild; per-particle kinetic energy."""
+    rebuild; per-particle kinetic energy.
+
+    A rebuild is asked for when a particle has used ``rebuild_disp`` of its skin budget, or will
+    at its present speed within ``lookahead`` seconds (one step): a grain falling fast through
+    a deposit crosses more than the margin between the two thresholds in one step, and would
+    otherwise overrun the whole budget before the rebuild that it asked for."""
     i = wp.tid()
     xi = x[i]
     vi = v[i]
@@ -630,7 +636,7 @@ def guard_state(
             wp.atomic_add(flags, _FLAG_SPEED, 1)
             wp.atomic_max(values, _VAL_SPEED, speed)
         disp = wp.length(xi - x_ref[i])
-        if disp > rebuild_disp:
+        if disp + speed * lookahead > rebuild_disp:
             wp.atomic_add(flags, _FLAG_REBUILD, 1)
             if disp > max_disp:
                 wp.atomic_add(flags, _FLAG_SKIN, 1)
@@ -1061,6 +1067,7 @@ class DemSolver:
                 float(self.settings.max_speed),
                 float(self.max_disp),
                 float(self.settings.rebuild_fraction * self.max_disp),
+                float(self.substeps * self.dt),
                 self.flags,
                 self.values,
                 self.energy,
@@ -1454,7 +1461,7 @@ class DemSolver:
                 "skin",
                 f"{flags[_FLAG_SKIN]} particles moved {values[_VAL_DISP]:.3g} m > "
                 f"{self.max_disp:.3g} m since the last neighbour rebuild at {t}; "
-                "lower substeps or raise the skin",
+                f"{self._farthest()}; lower substeps or raise the skin",
             )
         if flags[_FLAG_BODY_SKIN] > 0:
             raise SimulationUnstable(
@@ -1471,6 +1478,18 @@ class DemSolver:
         xi = self.positions()[i]
         where = ", ".join(f"{c:.4g}" for c in xi)
         return f"the fastest, grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m"
+
+    def _farthest(self) -> str:
+        """Which grain moved farthest since the last neighbour rebuild, and how fast it goes
+        (read back only when the skin check fails): a grain thrown fast, or a blow-up."""
+        x = self.positions()
+        i = int(np.argmax(np.linalg.norm(x - self.x_ref.numpy(), axis=1)))
+        where = ", ".join(f"{c:.4g}" for c in x[i])
+        speed = float(np.linalg.norm(self.velocities()[i]))
+        return (
+            f"the farthest, grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m, "
+            f"moving at {speed:.3g} m/s"
+        )
 
     def contact_forces(self) -> ContactForces:
         """Contact forces and torques on every particle and body in the current state (no time
