@@ -1471,25 +1471,24 @@ class DemSolver:
             )
         self.last_kinetic_energy = ke
 
+    def _grain(self, i: int, x: np.ndarray) -> str:
+        """Grain ``i``, its radius and where it is (``x``: the positions read back)."""
+        where = ", ".join(f"{c:.4g}" for c in x[i])
+        return f"grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m"
+
     def _fastest(self) -> str:
         """Where the fastest grain is (read back only when a check fails)."""
         v = self.velocities()
         i = int(np.argmax((v * v).sum(1)))
-        xi = self.positions()[i]
-        where = ", ".join(f"{c:.4g}" for c in xi)
-        return f"the fastest, grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m"
+        return f"the fastest, {self._grain(i, self.positions())}"
 
     def _farthest(self) -> str:
         """Which grain moved farthest since the last neighbour rebuild, and how fast it goes
         (read back only when the skin check fails): a grain thrown fast, or a blow-up."""
         x = self.positions()
         i = int(np.argmax(np.linalg.norm(x - self.x_ref.numpy(), axis=1)))
-        where = ", ".join(f"{c:.4g}" for c in x[i])
         speed = float(np.linalg.norm(self.velocities()[i]))
-        return (
-            f"the farthest, grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m, "
-            f"moving at {speed:.3g} m/s"
-        )
+        return f"the farthest, {self._grain(i, x)}, moving at {speed:.3g} m/s"
 
     def contact_forces(self) -> ContactForces:
         """Contact forces and torques on every particle and body in the current state (no time
