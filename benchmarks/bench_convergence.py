@@ -230,7 +230,8 @@ def main(argv: list[str] | None = None) -> int:
             c, phi = (float(x) for x in (args.soil or "").split(":"))
         except ValueError:
             p.error(f"--soil: give c_kpa:phi_deg, the set's sheared soil; got {args.soil!r}")
-        rows = [(f"slope{s:g}", c, phi, s) for s in args.slopes]
+        # the soil in the id, so that --merge pairs the runs of several soils' sets apart
+        rows = [(f"c{c:g}_phi{phi:g}_slope{s:g}", c, phi, s) for s in args.slopes]
         terrains = pd.DataFrame(rows, columns=cols)
         source = f"soil {c:g} kPa, {phi:g} deg at slopes {args.slopes}"
     else:
