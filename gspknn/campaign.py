@@ -12,10 +12,11 @@ from typing import Any
 # the mean of the 2180 Bekker-Wong jobs of the default campaign (`snakemake -j2` on the
 # project's 2-core CPU machine, 2026-12-18, code of 364e3f8: no SciPy or pandas in a job,
 # Snakemake's own scheduling beside; the median was 1.78 s); rigid: one job measured under load
-# before those imports went (2026-12-14, 67d5808; not remeasured); dem is the default
-# fidelity's warm-started run (4 simulated s at 107 wall s per simulated second plus 28 s of
-# bed settling).
-DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 460.0}
+# before those imports went (2026-12-14, 67d5808; not remeasured); dem: the median of the six
+# default-fidelity runs (0.4 m beds, 13 936 grains, from the 3 m/s rolling start) on that
+# machine on 2026-12-24, 738-2339 s for 3.8-11 simulated s (steady or immobilised), one or two
+# at a time beside other jobs (docs/performance_history.md).
+DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 1570.0}
 # Seconds per direct shear test (three pressures) when none has been timed, and the DEM step
 # (fraction of the critical step) they were measured at; a test's time is inversely
 # proportional to the step (the 80 sets at 1.0 took 0.51 of their time at 0.5, 2026-12-17).
