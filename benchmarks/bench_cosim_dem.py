@@ -31,14 +31,12 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from reference_micro import MICRO_BONDED as MICRO  # noqa: E402
+
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
 from gspknn.cosim.run import CosimSettings, simulate  # noqa: E402
 from gspknn.cosim.terrains import WheelGeometry  # noqa: E402
-from gspknn.dem import MicroParams  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
-
-# c = 12.3 kPa, phi = 44.3 deg in the default shear test
-MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
 
 
 def main(argv: list[str] | None = None) -> int:

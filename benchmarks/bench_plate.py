@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
+from reference_micro import MICRO  # noqa: E402
 
 from gspknn.dem import MicroParams  # noqa: E402
 from gspknn.dem.plate import (  # noqa: E402
@@ -38,8 +39,6 @@ from gspknn.dem.plate import (  # noqa: E402
     plate_sinkage_campaign,
 )
 from gspknn.dem.solver import resolve_device  # noqa: E402
-
-MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=2.0e4)
 
 
 def main(argv: list[str] | None = None) -> int:

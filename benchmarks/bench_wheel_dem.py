@@ -51,6 +51,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
+from reference_micro import MICRO_BONDED as MICRO  # noqa: E402
 
 from gspknn.cosim import dem_terrain  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
@@ -64,7 +65,6 @@ from gspknn.cosim.terrains import (  # noqa: E402
 from gspknn.dem import MicroParams, scale_to_radius, shear_campaign  # noqa: E402
 from gspknn.vehicle import HMMWVParams  # noqa: E402
 
-MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=5.0e4)
 MICRO_RADIUS = 0.02  # m, the grains these micro-parameters were sheared with
 C_KPA, PHI_DEG = 12.3, 44.3
 

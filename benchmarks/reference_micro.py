@@ -1,0 +1,20 @@
+"""The micro-parameter sets the DEM benchmarks share, so that their figures stay comparable.
+
+``MICRO`` is the engine's reference set (the grains of r = 0.02 m the shear, plate and engine
+benchmarks measure); ``MICRO_BONDED`` is the same set with the stronger bond that the
+single-wheel and co-simulation benchmarks drive on. Imported by the scripts beside it (each
+script's folder is on ``sys.path`` when it runs).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from gspknn.dem import MicroParams  # noqa: E402
+
+MICRO = MicroParams(kn=5.0e6, ks=2.5e6, bn=150.0, bs=50.0, mu=0.5, mu_r=0.1, cohesion=2.0e4)
+# c = 12.3 kPa, phi = 44.3 deg in the default shear test
+MICRO_BONDED = MICRO.replace(cohesion=5.0e4)
