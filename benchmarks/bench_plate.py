@@ -30,9 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
-from reference_micro import MICRO  # noqa: E402
+from reference_micro import MICRO, calibrated_micro, soil_c_phi  # noqa: E402
 
-from gspknn.dem import MicroParams  # noqa: E402
 from gspknn.dem.plate import (  # noqa: E402
     PlateSettings,
     bearing_capacity,
@@ -59,13 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.soil is not None:
         from gspknn.cosim.terrains import BekkerSoil
 
-        c, phi = (float(v) for v in args.soil.split(":"))
+        c, phi = soil_c_phi(args.soil)
         soil = BekkerSoil.from_c_phi(c, phi)
         if args.model is not None:
-            from gspknn.calibration import load_calibration, predict_micro
-
-            micro = MicroParams.from_array(predict_micro(load_calibration(args.model), c, phi)[0])
-            print(f"soil c {c} kPa, phi {phi} deg from {args.model}")
+            micro = calibrated_micro(args.model, c, phi)
     micro = micro.replace(**args.micro)
     wp.config.quiet = True
     wp.init()

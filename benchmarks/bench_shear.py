@@ -46,9 +46,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warp as wp  # noqa: E402
-from reference_micro import MICRO  # noqa: E402
+from reference_micro import MICRO, calibrated_micro, soil_c_phi  # noqa: E402
 
-from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
+from gspknn.dem import scale_to_radius  # noqa: E402
 from gspknn.dem.shear import ShearSettings, shear_campaign  # noqa: E402
 from gspknn.dem.solver import resolve_device  # noqa: E402
 
@@ -83,11 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     if (args.model is None) != (args.soil is None):
         p.error("--model and --soil go together")
     if args.model is not None:
-        from gspknn.calibration import load_calibration, predict_micro
-
-        c, phi = (float(v) for v in args.soil.split(":"))
-        micro = MicroParams.from_array(predict_micro(load_calibration(args.model), c, phi)[0])
-        print(f"soil c {c} kPa, phi {phi} deg from {args.model}")
+        micro = calibrated_micro(args.model, *soil_c_phi(args.soil))
     micro = micro.replace(**args.micro)
     wp.config.quiet = True
     wp.init()
