@@ -52,6 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
+from reference_micro import soil_c_phi  # noqa: E402
 
 from gspknn.calibration import load_calibration, similar_calibration  # noqa: E402
 from gspknn.config import validate_config  # noqa: E402
@@ -165,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--soil",
+        type=soil_c_phi,
         default=None,
         help="with --slopes (required): c_kpa:phi_deg, the set's soil label (its shear test's)",
     )
@@ -226,10 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.slopes is not None:
         if args.micro is None:
             p.error("--slopes needs --micro (the calibration's terrains come from --terrains)")
-        try:
-            c, phi = (float(x) for x in (args.soil or "").split(":"))
-        except ValueError:
-            p.error(f"--soil: give c_kpa:phi_deg, the set's sheared soil; got {args.soil!r}")
+        if args.soil is None:
+            p.error("--slopes needs --soil c_kpa:phi_deg, the set's sheared soil")
+        c, phi = args.soil
         # the soil in the id, so that --merge pairs the runs of several soils' sets apart
         rows = [(f"c{c:g}_phi{phi:g}_slope{s:g}", c, phi, s) for s in args.slopes]
         terrains = pd.DataFrame(rows, columns=cols)

@@ -49,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--speed", type=float, default=None, help="m/s")
     p.add_argument("--micro", type=json.loads, default={}, help="MicroParams overrides (JSON)")
     p.add_argument("--model", type=Path, default=None, help="calibration (joblib) for --soil")
-    p.add_argument("--soil", default=None, help="C:PHI, kPa:deg: Reece's law to compare with")
+    p.add_argument(
+        "--soil", type=soil_c_phi, default=None, help="C:PHI, kPa:deg: Reece's law to compare with"
+    )
     p.add_argument("--curves", type=Path, default=None, help="CSV of every record")
     args = p.parse_args(argv)
     if args.model is not None and args.soil is None:
@@ -58,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.soil is not None:
         from gspknn.cosim.terrains import BekkerSoil
 
-        c, phi = soil_c_phi(args.soil)
+        c, phi = args.soil
         soil = BekkerSoil.from_c_phi(c, phi)
         if args.model is not None:
             micro = calibrated_micro(args.model, c, phi)

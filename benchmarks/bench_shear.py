@@ -77,13 +77,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--radius", type=float, default=None, help="m, grain radius (same box)")
     p.add_argument("--similar", action="store_true", help="scale the micro-parameters too")
     p.add_argument("--model", type=Path, default=None, help="calibration (joblib) for --soil")
-    p.add_argument("--soil", default=None, help="C:PHI, kPa:deg, the soil --model is asked for")
+    p.add_argument(
+        "--soil",
+        type=soil_c_phi,
+        default=None,
+        help="C:PHI, kPa:deg, the soil --model is asked for",
+    )
     args = p.parse_args(argv)
     micro = MICRO
     if (args.model is None) != (args.soil is None):
         p.error("--model and --soil go together")
     if args.model is not None:
-        micro = calibrated_micro(args.model, *soil_c_phi(args.soil))
+        micro = calibrated_micro(args.model, *args.soil)
     micro = micro.replace(**args.micro)
     wp.config.quiet = True
     wp.init()
