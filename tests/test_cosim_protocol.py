@@ -19,7 +19,7 @@ from gspknn.cosim import (
     simulate,
     simulate_vmax,
 )
-from gspknn.cosim.run import dem_warm_start
+from gspknn.cosim.run import dem_warm_start, replay_protocol, rigid_steady_state
 from gspknn.vehicle import HMMWVParams
 
 
@@ -40,8 +40,11 @@ def test_timeout_records_nan_not_a_number_made_up():
     dt = CosimSettings().dt
     assert rec.steps == round(5.0 / dt) and rec.sim_time == pytest.approx(5.0, abs=dt)
     tr = rec.trajectory
-    cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y"]
-    assert list(tr.columns) == cols
+    cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y", "step"]
+    assert list(tr.columns) == [*cols, "t_shift"]
+    assert (np.diff(tr["step"]) == round(CosimSettings().trajectory_interval / dt)).all()
+    shifts = tr["t_shift"].unique()  # the 1-2 and 2-3 shifts, their times as the steps' own
+    assert shifts[0] == -math.inf and len(shifts) == 3 and tr["gear"].iloc[-1] == 3
     assert tr["t"].iloc[-1] == pytest.approx(5.0, abs=0.05)
     assert tr["v"].iloc[-1] == pytest.approx(rec.v_final, rel=0.2)
     assert tr["gear"].is_monotonic_increasing  # 1 -> 2 -> 3 while accelerating on the flat
@@ -176,3 +179,52 @@ def test_traction_control_keeps_the_steady_state_and_caps_spin():
     assert tighter.v_max < tight.v_max < free.v_max
     with pytest.raises(ValueError, match="slip_limit"):
         simulate_vmax(7.6, 32.8, 15.0, "bekker", {"slip_limit": 1.5})
+
+
+@pytest.fixture(scope="module")
+def slope_runs() -> tuple:
+    """The HMMWV on a 20 deg rigid slope (steady in about 12 s): the protocol's run, and the
+    same run left going to 16 s with its tests put off (t_min = t_max), both recording the
+    trajectory at the sampling interval."""
+    rec = {"trajectory": True, "trajectory_interval": CosimSettings().sample_interval}
+    run = simulate_vmax(0.0, 0.0, 20.0, "rigid", rec)
+    full = simulate_vmax(0.0, 0.0, 20.0, "rigid", {**rec, "t_min": 16.0, "t_max": 16.0})
+    return run, full
+
+
+def test_replay_of_the_protocol_ends_where_the_run_did(slope_runs):
+    run, full = slope_runs
+    assert run.status == "ok" and full.sim_time > run.sim_time + 3.0
+    st = CosimSettings()
+    for traj in (run.trajectory, full.trajectory):  # its own, and one that ran on past it
+        got = replay_protocol(traj, st)
+        assert got["status"] == "ok" and got["reason"] == run.reason
+        assert got["time_to_steady"] == run.time_to_steady
+        assert got["sim_time"] == pytest.approx(run.sim_time, abs=1e-9)
+        assert got["v_max"] == run.v_max and got["mean_slip"] == run.mean_slip
+    cut = replay_protocol(full.trajectory.iloc[: int(len(full.trajectory) * 0.5)], st)
+    assert cut["status"] == "timeout" and math.isnan(cut["v_max"])  # 8 s: still accelerating
+
+
+def test_tighter_steady_bound_costs_time_and_nears_the_force_balance(slope_runs):
+    """Over one trajectory, a smaller |dv/dt| bound can only end the run later, and on a speed
+    rising to its limit it reads a speed nearer the quasi-static steady state."""
+    _, full = slope_runs
+    exact = rigid_steady_state(20.0).speed
+    ends, errs = [], []
+    for bound in (0.08, 0.04, 0.02, 0.01):
+        got = replay_protocol(full.trajectory, CosimSettings(steady_threshold=bound))
+        assert got["status"] == "ok", (bound, got["reason"])
+        ends.append(got["sim_time"])
+        errs.append(abs(got["v_max"] - exact) / exact)
+    assert np.all(np.diff(ends) > 0) and np.all(np.diff(errs) < 0)
+    assert errs[-1] < 0.005 < errs[0]  # 0.3 % and 2.3 % below it
+
+
+def test_replay_rejects_a_trajectory_it_cannot_rerun(slope_runs):
+    run, _ = slope_runs
+    coarse = run.trajectory.iloc[::2]
+    with pytest.raises(ValueError, match="trajectory_interval = sample_interval"):
+        replay_protocol(coarse, CosimSettings())
+    with pytest.raises(ValueError, match="t_shift"):
+        replay_protocol(run.trajectory.drop(columns="t_shift"), CosimSettings())

@@ -13,6 +13,7 @@ _RUN = (
     "RunRecord",
     "SteadyState",
     "TractionLimitError",
+    "replay_protocol",
     "rigid_gradeability",
     "rigid_steady_state",
     "simulate",

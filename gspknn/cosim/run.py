@@ -176,6 +176,37 @@ def _slope_fit(t: np.ndarray, v: np.ndarray) -> float:
     return float(np.dot(tc, v - v.mean()) / np.dot(tc, tc))
 
 
+# a trajectory's columns: the state every ``trajectory_interval``, with the exchange step's
+# index and the time of the last gear shift or lock-up change (-inf before any), which let
+# ``replay_protocol`` rerun the steady test over it
+TRAJECTORY_COLUMNS = ("t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y",
+                      "step", "t_shift")  # fmt: skip
+
+
+def window_verdict(
+    tw: np.ndarray, vw: np.ndarray, sw: Any, t_last_shift: float, st: CosimSettings
+) -> tuple[str, str, float] | None:
+    """The protocol's test over one window of speed samples (times ``tw``, speeds ``vw``, mean
+    wheel slips ``sw``): ``(status, reason, steady start)`` if the run ends here, else None.
+
+    Immobilised: the window's mean speed is under ``immobile_speed`` (or its mean slip over
+    ``immobile_slip``) and the speed is not rising by ``steady_threshold``. Steady: the
+    least-squares |dv/dt| is under ``steady_threshold`` and no shift or lock-up change
+    (``t_last_shift``) falls inside the window.
+    """
+    mean_v, mean_s = float(vw.mean()), float(np.mean(sw))
+    accel = _slope_fit(tw, vw)
+    if (mean_v < st.immobile_speed or mean_s > st.immobile_slip) and accel < st.steady_threshold:
+        if mean_s > st.immobile_slip:  # not gaining speed: not a launch transient
+            why = f"slip -> 1 (mean slip {mean_s:.3f}, mean speed {mean_v:.3f} m/s)"
+        else:
+            why = f"speed -> 0 (mean speed {mean_v:.3f} m/s, mean slip {mean_s:.3f})"
+        return "immobilised", why, math.nan
+    if tw[0] >= t_last_shift and abs(accel) < st.steady_threshold:
+        return "ok", "steady state", float(tw[0])
+    return None
+
+
 def simulate(
     slope_deg: float,
     terrain: Terrain,
@@ -295,7 +326,7 @@ def simulate(
             if st.trajectory and step % traj_every == 0:
                 slip_now, sink_now = float(wrench.slip.mean()), float(wrench.sinkage.mean())
                 traj.append((t + dt, vx, slip_now, sink_now, pt.gear, pt.engine_rpm, throttle,
-                             float(q[0]), float(q[1])))  # fmt: skip
+                             float(q[0]), float(q[1]), step, t_last_shift))  # fmt: skip
             if step % check_every:
                 continue
             if not (
@@ -309,19 +340,12 @@ def simulate(
                 break
             if t + dt < st.t_min or len(vs) < n_window:
                 continue
-            tw, vw = np.array(ts[-n_window:]), np.array(vs[-n_window:])
-            mean_v, mean_s = float(vw.mean()), float(np.mean(slips[-n_window:]))
-            accel = _slope_fit(tw, vw)
-            stuck = mean_v < st.immobile_speed or mean_s > st.immobile_slip
-            if stuck and accel < st.steady_threshold:  # not gaining speed: not a launch transient
-                status = "immobilised"
-                if mean_s > st.immobile_slip:
-                    reason = f"slip -> 1 (mean slip {mean_s:.3f}, mean speed {mean_v:.3f} m/s)"
-                else:
-                    reason = f"speed -> 0 (mean speed {mean_v:.3f} m/s, mean slip {mean_s:.3f})"
-                break
-            if tw[0] >= t_last_shift and abs(accel) < st.steady_threshold:
-                status, reason, steady_start = "ok", "steady state", float(tw[0])
+            verdict = window_verdict(
+                np.array(ts[-n_window:]), np.array(vs[-n_window:]), slips[-n_window:],
+                t_last_shift, st,
+            )  # fmt: skip
+            if verdict is not None:
+                status, reason, steady_start = verdict
                 break
     wall = time.perf_counter() - wall0
     win = slice(-n_window, None)
@@ -329,7 +353,7 @@ def simulate(
     v_max = {"ok": v_final, "immobilised": 0.0}.get(status, math.nan)
     trajectory = None
     if st.trajectory:
-        cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y"]
+        cols = list(TRAJECTORY_COLUMNS)
         import pandas as pd
 
         trajectory = pd.DataFrame(traj, columns=cols)
@@ -354,6 +378,75 @@ def simulate(
         initial_speed=v0,
         trajectory=trajectory,
     )
+
+
+def replay_protocol(trajectory: pd.DataFrame, settings: CosimSettings) -> dict[str, Any]:
+    """The steady and immobilised tests of ``settings`` rerun over a recorded trajectory.
+
+    The trajectory must be one of ``simulate``'s, recorded at the sampling interval
+    (``trajectory_interval == sample_interval``) and left running past the time the tests need
+    (e.g. ``t_min`` at ``t_max``: they run once, at the end). The replay checks every
+    ``check_interval`` as the run does, over the same samples, so that under the run's own
+    settings it ends where the run would have (to round-off in the ``t_min`` test; two shifts
+    within one sampling interval count as the later one). Other windows and thresholds then
+    cost no simulated time: this is how the protocol's sensitivity is measured
+    (``benchmarks/bench_steady.py``). Returns the record's fields: status (``timeout`` if no
+    test ends it within the trajectory), reason, v_max (m/s), time_to_steady, sim_time (s, the
+    time the run would have taken), v_final, mean_slip and sinkage over the last window.
+    """
+    missing = set(TRAJECTORY_COLUMNS) - set(trajectory.columns)
+    if missing:
+        raise ValueError(f"trajectory lacks the columns {sorted(missing)}")
+    steps = trajectory["step"].to_numpy(dtype=np.int64)
+    t = trajectory["t"].to_numpy(dtype=float)
+    if len(steps) < 2:
+        raise ValueError("trajectory has fewer than two samples")
+    dt = float(t[-1] / steps[-1])
+    every = max(1, round(settings.sample_interval / dt))
+    if steps[0] != every or np.any(np.diff(steps) != every):
+        raise ValueError(
+            f"trajectory is not sampled every sample_interval = {settings.sample_interval} s"
+            f" ({every} steps of {dt:.3g} s): record it with trajectory_interval ="
+            " sample_interval"
+        )
+    v = trajectory["v"].to_numpy(dtype=float)
+    slip = trajectory["slip"].to_numpy(dtype=float)
+    sink = trajectory["sinkage"].to_numpy(dtype=float)
+    shifts = np.unique(trajectory["t_shift"].to_numpy(dtype=float))  # each shift's time
+    check_every = max(1, round(settings.check_interval / dt))
+    n_window = max(3, round(settings.steady_window / (every * dt)))
+    status, reason = "timeout", f"no steady state within the trajectory ({t[-1]:.2f} s)"
+    # the run's checks up to the step before its next sample would have been recorded
+    steady_start, k, s_end = math.nan, len(t), int(steps[-1]) + every - 1
+    for s in range(check_every, s_end + 1, check_every):
+        k = s // every  # the samples the run holds at its check of step s
+        if s * dt < settings.t_min or k < n_window:
+            continue
+        seen = shifts[shifts < (s - 0.5) * dt]  # a shift of step s' is at (s' - 1) dt
+        verdict = window_verdict(
+            t[k - n_window : k],
+            v[k - n_window : k],
+            slip[k - n_window : k],
+            float(seen[-1]) if len(seen) else -math.inf,
+            settings,
+        )
+        if verdict is not None:
+            (status, reason, steady_start), s_end = verdict, s
+            break
+    else:
+        k = len(t)
+    win = slice(max(0, k - n_window), k)
+    v_final = float(np.mean(v[win]))
+    return {
+        "status": status,
+        "reason": reason,
+        "v_max": {"ok": v_final, "immobilised": 0.0}.get(status, math.nan),
+        "time_to_steady": steady_start,
+        "sim_time": s_end * dt,
+        "v_final": v_final,
+        "mean_slip": float(np.mean(slip[win])),
+        "sinkage": float(np.mean(sink[win])),
+    }
 
 
 def simulate_vmax(
