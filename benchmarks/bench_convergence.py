@@ -31,6 +31,10 @@ fixed micro-parameter set instead (the hifi leg's made similar to its grains) ov
                   "cohesion": 2e4}' --jobs 4 \
         --settings '{"t_max": 6, "t_min": 3, "steady_window": 1.5}'
 
+``--trajectories DIR --full-length`` runs each leg to ``t_max`` with the steady test put off
+and keeps its trajectory, over which ``bench_steady.py`` reruns the test for other steady
+windows and bounds at no simulated cost.
+
 The terrains default to the 20 of the validation design ``val_20`` (run ``snakemake -j2
 samples`` first). Each fidelity's ``cosim`` section is the config's with ``terrain: dem`` and
 its ``dem`` overrides (``--dem`` / ``--dem-hifi``, JSON), and ``--settings`` over its protocol.
@@ -57,6 +61,7 @@ from reference_micro import soil_c_phi  # noqa: E402
 from gspknn.calibration import load_calibration, similar_calibration  # noqa: E402
 from gspknn.config import validate_config  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrainSettings  # noqa: E402
+from gspknn.cosim.run import CosimSettings  # noqa: E402
 from gspknn.cosim.stage import USABLE, cosimulate  # noqa: E402
 from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.evaluation.metrics import class_edges, speed_classes  # noqa: E402
@@ -77,7 +82,7 @@ def _progress(leg: str, terrain_id: str) -> Callable[[float, float], None]:
 
 
 def _run(task: tuple) -> dict:
-    leg, terrain, params, model, similar_from, micro, progress = task
+    leg, terrain, params, model, similar_from, micro, progress, traj_dir = task
     radius = DemTerrainSettings.from_dict(params["dem"]).radius
     cal = None
     if micro is not None:  # a fixed set of the default grains, made similar to this leg's
@@ -87,7 +92,7 @@ def _run(task: tuple) -> dict:
         if similar_from is not None:
             cal = similar_calibration(cal, similar_from, radius)
     t0 = time.perf_counter()
-    rec, _ = cosimulate(
+    rec, traj = cosimulate(
         terrain["c_kpa"],
         terrain["phi_deg"],
         terrain["slope_deg"],
@@ -95,24 +100,29 @@ def _run(task: tuple) -> dict:
         calibration=cal,
         micro=micro,
         progress=_progress(leg, terrain["terrain_id"]) if progress else None,
+        trajectory=traj_dir is not None,
     )
+    if traj_dir is not None:  # atomically: a call cut short leaves no half-written file
+        path = traj_dir / f"{terrain['terrain_id']}_{leg}.csv"
+        traj.to_csv(path.with_suffix(".tmp"), index=False, float_format="%.9g")
+        path.with_suffix(".tmp").replace(path)
     out = {**terrain, "leg": leg, **{k: rec.get(k) for k in KEEP}}
     out["wall_s"] = time.perf_counter() - t0
     out["device"] = rec.get("device")
     return out
 
 
-def summary(df: pd.DataFrame, ev: dict) -> str:
-    """The paired legs' figures: usable pairs, mean |dv| / v, class agreement, wall s."""
+def paired(df: pd.DataFrame, ev: dict) -> dict | None:
+    """The legs paired by terrain (None if a leg is missing): the terrains run at both
+    fidelities, the usable runs, the mean |dv| / v over the pairs with v > 0 by default, the
+    class agreement over the usable pairs, and the share with the same status."""
     df = df.drop_duplicates(["terrain_id", "leg"], keep="last")  # a rerun replaces a run
     status = df.pivot(index="terrain_id", columns="leg", values="status")
     if not {"default", "hifi"} <= set(status.columns):
-        return f"only the legs {sorted(status.columns)}: nothing to pair"
+        return None
     ran = status[["default", "hifi"]].notna().all(axis=1)  # terrains with both legs run
     status = status[ran]
     v = df.pivot(index="terrain_id", columns="leg", values="v_kmh")[ran]
-    wall = df.pivot(index="terrain_id", columns="leg", values="wall_s")[ran]
-    failed = {leg: int((~status[leg].isin(USABLE)).sum()) for leg in ("default", "hifi")}
     both = status["default"].isin(USABLE) & status["hifi"].isin(USABLE)
     pos = both & (v["default"] > 0)
     rel = ((v["hifi"] - v["default"]).abs() / v["default"])[pos]
@@ -120,15 +130,32 @@ def summary(df: pd.DataFrame, ev: dict) -> str:
     agree = speed_classes(v.loc[both, "default"], edges) == speed_classes(
         v.loc[both, "hifi"], edges
     )
-    same = (status["default"] == status["hifi"]).mean()
+    nan = float("nan")
+    return {
+        "terrains": list(status.index),
+        "failed": {leg: int((~status[leg].isin(USABLE)).sum()) for leg in ("default", "hifi")},
+        "usable": int(both.sum()),
+        "positive": int(pos.sum()),
+        "same_status": float((status["default"] == status["hifi"]).mean()),
+        "mean_rel": float(rel.mean()) if len(rel) else nan,
+        "agreement": float(agree.mean()) if len(agree) else nan,
+    }
+
+
+def summary(df: pd.DataFrame, ev: dict) -> str:
+    """The paired legs' figures: usable pairs, mean |dv| / v, class agreement, wall s."""
+    f = paired(df, ev)
+    if f is None:
+        return f"only the legs {sorted(set(df['leg']))}: nothing to pair"
+    df = df.drop_duplicates(["terrain_id", "leg"], keep="last")
+    wall = df[df["terrain_id"].isin(f["terrains"])].groupby("leg")["wall_s"].median()
     return (
-        f"{len(status)} terrains run at both fidelities (not usable: {failed['default']} default,"
-        f" {failed['hifi']} hifi); usable pairs {int(both.sum())} ({int(pos.sum())} with v > 0"
-        f" by default); same status {same:.2f}; mean |dv|/v"
-        f" {rel.mean() if len(rel) else float('nan'):.3f} (goal <= 0.10);"
-        f" {ev['p_classes']}-class agreement {agree.mean() if len(agree) else float('nan'):.3f}"
-        f" (goal >= 0.90); wall s per run (median): default"
-        f" {wall['default'].median():.1f}, hifi {wall['hifi'].median():.1f}"
+        f"{len(f['terrains'])} terrains run at both fidelities (not usable:"
+        f" {f['failed']['default']} default, {f['failed']['hifi']} hifi); usable pairs"
+        f" {f['usable']} ({f['positive']} with v > 0 by default); same status"
+        f" {f['same_status']:.2f}; mean |dv|/v {f['mean_rel']:.3f} (goal <= 0.10);"
+        f" {ev['p_classes']}-class agreement {f['agreement']:.3f} (goal >= 0.90); wall s per"
+        f" run (median): default {wall['default']:.1f}, hifi {wall['hifi']:.1f}"
     )
 
 
@@ -178,6 +205,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
     p.add_argument("--out", type=Path, default=None, help="CSV of the runs")
     p.add_argument("--progress", action="store_true", help="a line per simulated second of a run")
+    p.add_argument(
+        "--trajectories",
+        type=Path,
+        default=None,
+        help="write each run's trajectory, sampled as the steady test samples, to"
+        " DIR/{terrain_id}_{leg}.csv (for bench_steady.py's replay of the protocol)",
+    )
+    p.add_argument(
+        "--full-length",
+        action="store_true",
+        help="run every leg to t_max with the protocol's tests put off (t_min = t_max), so"
+        " that --trajectories holds what any steady window or bound would need",
+    )
     p.add_argument("--merge", type=Path, nargs="+", help="summarise these CSVs of runs instead")
     p.add_argument(
         "--skip",
@@ -195,7 +235,14 @@ def main(argv: list[str] | None = None) -> int:
         print(summary(df, cfg["evaluation"]))
         return 0
     cosim = cfg["cosim"]
-    base = {**cosim, "terrain": "dem", "settings": {**cosim.get("settings", {}), **args.settings}}
+    settings = {**cosim.get("settings", {}), **args.settings}
+    if args.trajectories is not None:
+        args.trajectories.mkdir(parents=True, exist_ok=True)
+        sample = settings.get("sample_interval", CosimSettings().sample_interval)
+        settings["trajectory_interval"] = sample  # the replay's samples are the test's
+    if args.full_length:
+        settings["t_min"] = settings.get("t_max", CosimSettings().t_max)
+    base = {**cosim, "terrain": "dem", "settings": settings}
     default_dem = {**args.dem, "device": args.device}
     hifi_dem = {**args.dem_hifi, "device": args.device}
     if args.micro is not None:
@@ -244,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         if f.is_file():
             done |= set(pd.read_csv(f)[["terrain_id", "leg"]].itertuples(index=False, name=None))
     tasks = [
-        (leg, row, *fidelity[leg], args.progress)
+        (leg, row, *fidelity[leg], args.progress, args.trajectories)
         for row in terrains.to_dict("records")
         for leg in args.legs
         if (row["terrain_id"], leg) not in done
