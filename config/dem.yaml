@@ -2,3 +2,10 @@
 #   snakemake -j2 --configfile config/quick.yaml config/dem.yaml
 cosim:
   terrain: dem
+  # the DEM protocol's steady window: 4 s, not 2. The vehicle's speed on grains fluctuates
+  # by 0.01-0.02 m/s with a correlation time near 0.5 s, which leaves the least-squares
+  # dv/dt of a 2 s window about 0.01 m/s^2 of noise against the 0.02 bound, and 0.004 over
+  # 4 s; near immobilisation a 2 s window also read a pause in a slow deceleration as the
+  # steady state (docs/cosimulation.md, "The steady test on grains"). Costs 0.8-1.7 s of
+  # simulated time a run.
+  settings: {steady_window: 4.0}

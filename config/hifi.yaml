@@ -13,3 +13,4 @@ calibration:
 cosim:
   terrain: dem
   dem: {radius: 0.015, device: auto}
+  settings: {steady_window: 4.0}  # the DEM protocol's window, as in config/dem.yaml
