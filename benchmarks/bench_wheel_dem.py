@@ -52,6 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 from reference_micro import MICRO_BONDED as MICRO  # noqa: E402
+from reference_micro import soil_c_phi  # noqa: E402
 
 from gspknn.cosim import dem_terrain  # noqa: E402
 from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings  # noqa: E402
@@ -130,6 +131,11 @@ def run(
     }
 
 
+def _soil_or_shear(spec: str) -> tuple[float, float] | None:
+    """``--soil``: ``C:PHI`` (kPa:deg), or ``shear`` (None: each set's own shear test)."""
+    return None if spec == "shear" else soil_c_phi(spec)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--slips", type=float, nargs="+", default=[0.0, 0.2, 0.5])
@@ -146,20 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gravity", type=float, default=9.81, help="m/s^2 on the grains")
     p.add_argument("--similar", action="store_true", help="scale the micro-parameters with r")
     p.add_argument(
-        "--soil", default=f"{C_KPA}:{PHI_DEG}",
+        "--soil", type=_soil_or_shear, default=(C_KPA, PHI_DEG),
         help="C:PHI, kPa:deg, the soil of these micro-parameters (from their shear test) that "
         "Wong-Reece and K_eq use; 'shear': shear each set first (default box, seed 1, "
         "gspknn.dem.shear_campaign) and use its fit",
     )  # fmt: skip
     args = p.parse_args(argv)
-    soil_c_phi = None
-    if args.soil != "shear":
-        try:
-            soil_c_phi = tuple(float(v) for v in args.soil.split(":"))
-            if len(soil_c_phi) != 2:
-                raise ValueError
-        except ValueError:
-            p.error(f"--soil: expected C:PHI (kPa:deg) or 'shear', got {args.soil!r}")
     sets = args.micro if isinstance(args.micro, list) else [args.micro]
     if not all(isinstance(d, dict) for d in sets):
         p.error("--micro: expected a JSON object or a list of JSON objects")
@@ -172,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         micro = MICRO.replace(**overrides)
         if args.similar:
             micro = scale_to_radius(micro, MICRO_RADIUS, grain_radius)
-        soil = soil_c_phi
+        soil = args.soil
         if soil is None:
             t0 = time.perf_counter()
             res = shear_campaign(micro, seed=1, device=args.device)
