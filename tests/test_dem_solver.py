@@ -143,6 +143,43 @@ def test_half_and_full_neighbour_lists_agree() -> None:
     assert np.abs(f_h - f_f).max() > 1e-4 * scale and np.abs(t_h).max() > 0.0
 
 
+@pytest.mark.parametrize("mode", ["full", "half"])
+def test_a_thread_per_slot_gives_the_particle_kernels_forces_and_motion(mode: str) -> None:
+    """The contact kernel with one thread per list slot (CUDA's default) against the one with
+    a thread per particle (CPU's): the same forces on grains and walls to float rounding, and
+    the same bed after 100 steps of a settling, cohesive, rolling-resistant bed (the atomic
+    sums differ in their last bits only)."""
+    micro = MICRO.replace(cohesion=2e4)
+    first = bed(400, 0.24, seed=2, micro=micro, settings=SolverSettings(neighbour_list=mode))
+    first.advance(0.2)
+    x, v, w = first.positions(), first.velocities(), first.angular_velocities()
+    runs = []
+    for threads in ("particle", "slot"):
+        s = DemSolver(
+            x,
+            first.radii,
+            SPEC.density,
+            micro,
+            first.bodies,
+            device="cpu",
+            settings=SolverSettings(neighbour_list=mode, contact_threads=threads),
+        )
+        assert s.slot_threads == (threads == "slot")
+        s.set_velocities(v, w)
+        forces = s.contact_forces()
+        s.step(10)  # 100 substeps
+        runs.append((forces, s.positions(), s.velocities()))
+    (fp, xp, vp), (fs, xs, vs) = runs
+    scale = np.abs(fp.force).max()
+    assert scale > 1.0  # a loaded bed
+    np.testing.assert_allclose(fs.force, fp.force, atol=1e-5 * scale)
+    np.testing.assert_allclose(fs.torque, fp.torque, atol=1e-5 * scale * SPEC.radius)
+    np.testing.assert_allclose(fs.body_force, fp.body_force, rtol=1e-5, atol=1e-5 * scale)
+    assert np.abs(xs - x).max() > 1e-5  # the bed moved
+    np.testing.assert_allclose(xs, xp, atol=1e-6)
+    np.testing.assert_allclose(vs, vp, atol=1e-4 * max(1e-3, np.abs(vp).max()))
+
+
 def test_snapshot_restore_replays_exactly() -> None:
     s = bed(300, 0.24, seed=4)
     s.advance(0.05)
@@ -529,4 +566,4 @@ def test_the_kernels_compile_for_cuda(tmp_path) -> None:
         ptx.append(path.read_bytes())
     for kernel in ("bin_particles", "sort_cells", "build_neighbours", "schedule_rebuild"):
         assert f".entry {kernel}_".encode() in ptx[0]
-    assert b".entry contact_forces_" in ptx[1]
+    assert b".entry contact_forces_" in ptx[1] and b".entry contact_forces_slots_" in ptx[1]

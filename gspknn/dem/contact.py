@@ -1,4 +1,4 @@
-"""Contact laws (small typed Warp functions) and the per-particle contact kernel.
+"""Contact laws (small typed Warp functions) and the contact kernels.
 
 Conventions for a contact of particle i with a partner j (a particle or a rigid body):
 ``n`` is the unit normal pointing from j to i, ``delta = r_i + r_j - |x_i - x_j|`` the overlap
@@ -21,9 +21,13 @@ the velocity of i relative to j at the contact point. Forces are the forces *on*
 The neighbour list is a Verlet list with a skin: each particle owns ``capacity`` slots keyed by
 the neighbour index (``j < n``: particle, ``j >= n``: body ``j - n``) that carry the tangential
 and rolling history of that contact. A full list (both i->j and j->i; the CUDA default) lets
-every thread write only its own particle, without atomics, and gives deterministic particle
-forces; a half list (j > i; the CPU default, where launches run serially) computes each pair
-once and scatters the reaction to j. Reactions on bodies are atomics in both modes.
+a thread write only its own particle's sums; a half list (j > i; the CPU default, where
+launches run serially) computes each pair once and scatters the reaction to j. Reactions on
+bodies are atomics in both modes. One contact is ``slot_contact``; ``contact_forces`` runs a
+thread per particle over its slots (exact, ordered sums: the CPU default) and
+``contact_forces_slots`` a thread per slot with atomic sums (the CUDA default, which fills a
+GPU at a co-simulation's tens of thousands of grains; its sums, and so a run, vary in their
+last bits from one run to the next).
 """
 
 from __future__ import annotations
@@ -260,6 +264,148 @@ def contact_law(
 # --------------------------------------------------------------------------- contact kernel
 
 
+@wp.func
+def slot_contact(
+    k: int,
+    i: int,
+    n_particles: int,
+    m: Material,
+    xi: wp.vec3,
+    vi: wp.vec3,
+    wi: wp.vec3,
+    ri: float,
+    inv_ii: float,
+    reach_factor: float,
+    row: int,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    w: wp.array[wp.vec3],
+    radius: wp.array[float],
+    inv_inertia: wp.array[float],
+    nbr: wp.array2d[wp.int32],
+    hist_t: wp.array2d[wp.vec3],
+    hist_r: wp.array2d[wp.vec3],
+    body_kind: wp.array[wp.int32],
+    body_x: wp.array[wp.vec3],
+    body_q: wp.array[wp.quat],
+    body_dims: wp.array[wp.vec3],
+    body_vel: wp.array[wp.vec3],
+    body_omega: wp.array[wp.vec3],
+    body_mu: wp.array[float],
+    body_mu_r: wp.array[float],
+    body_adhesion: wp.array[float],
+    dt: float,
+    half: int,
+    force: wp.array[wp.vec3],
+    torque: wp.array[wp.vec3],
+    body_force: wp.array2d[wp.vec3],
+    body_torque: wp.array2d[wp.vec3],
+    f_in: wp.vec3,
+    t_in: wp.vec3,
+):
+    """The contact in slot k of particle i's list (a particle or a body): its force and torque
+    on i added to (f_in, t_in), which are returned; the histories updated (dt > 0), the
+    reaction scattered to j (``half``) or to the body's accumulator row."""
+    f = f_in
+    t = t_in
+    # histories are read only for slots within interaction range: a contact always crosses
+    # the adhesive gap (where its history is zeroed) before leaving it, as v dt << gap
+    j = nbr[k, i]
+    zero = wp.vec3(0.0)
+    if j < n_particles:
+        rj = radius[j]
+        d = xi - x[j]
+        dist2 = wp.length_sq(d)
+        reach = (ri + rj) * reach_factor
+        if dist2 < reach * reach and dist2 > 0.0:
+            dist = wp.sqrt(dist2)
+            delta = ri + rj - dist
+            r_eff = ri * rj / (ri + rj)
+            if delta > -m.adhesion_range * r_eff:
+                nrm = d / dist
+                a_i = ri - 0.5 * delta
+                wj = w[j]
+                v_rel = (vi - v[j]) - wp.cross(a_i * wi + (rj - 0.5 * delta) * wj, nrm)
+                h_t = hist_t[k, i]
+                h_r = zero
+                if m.mu_r > 0.0:
+                    h_r = hist_r[k, i]
+                fc, mr, ht, hr = contact_law(
+                    m,
+                    delta,
+                    nrm,
+                    v_rel,
+                    wi - wj,
+                    r_eff,
+                    inv_ii + inv_inertia[j],
+                    m.mu,
+                    m.mu_r,
+                    m.adhesion,
+                    h_t,
+                    h_r,
+                    dt,
+                )
+                f = f + fc
+                t = t + wp.cross(-a_i * nrm, fc) + mr
+                if half != 0:
+                    a_j = rj - 0.5 * delta
+                    wp.atomic_add(force, j, -fc)
+                    wp.atomic_add(torque, j, wp.cross(-a_j * nrm, fc) - mr)
+                if dt > 0.0:
+                    # write only live or just-ended histories
+                    if wp.length_sq(ht) > 0.0 or wp.length_sq(h_t) > 0.0:
+                        hist_t[k, i] = ht
+                    if wp.length_sq(hr) > 0.0 or wp.length_sq(h_r) > 0.0:
+                        hist_r[k, i] = hr
+    else:
+        b = j - n_particles
+        xb = body_x[b]
+        dist, nrm, cp = body_closest(body_kind[b], xb, body_q[b], body_dims[b], xi)
+        delta = ri - dist
+        if delta > -m.adhesion_range * ri:
+            mu = m.mu
+            mu_r = m.mu_r
+            if body_mu[b] >= 0.0:
+                mu = body_mu[b]
+            if body_mu_r[b] >= 0.0:
+                mu_r = body_mu_r[b]
+            a_i = ri - 0.5 * delta
+            pc = xi - a_i * nrm
+            wb = body_omega[b]
+            v_rel = vi - wp.cross(a_i * wi, nrm) - (body_vel[b] + wp.cross(wb, pc - xb))
+            h_t = hist_t[k, i]
+            h_r = zero
+            if mu_r > 0.0:
+                h_r = hist_r[k, i]
+            fc, mr, ht, hr = contact_law(
+                m,
+                delta,
+                nrm,
+                v_rel,
+                wi - wb,
+                ri,
+                inv_ii,
+                mu,
+                mu_r,
+                m.adhesion * body_adhesion[b],
+                h_t,
+                h_r,
+                dt,
+            )
+            if wp.length_sq(fc) > 0.0 or wp.length_sq(mr) > 0.0:
+                f = f + fc
+                t = t + wp.cross(-a_i * nrm, fc) + mr
+                wp.atomic_add(body_force, row, b, -fc)
+                wp.atomic_add(body_torque, row, b, wp.cross(pc - xb, -fc) - mr)
+            if dt > 0.0:
+                if wp.length_sq(ht) > 0.0 or wp.length_sq(h_t) > 0.0:
+                    hist_t[k, i] = ht
+                if wp.length_sq(hr) > 0.0 or wp.length_sq(h_r) > 0.0:
+                    hist_r[k, i] = hr
+
+    return f, t
+
+
 @wp.kernel
 def contact_forces(
     n_particles: int,
@@ -314,100 +460,12 @@ def contact_forces(
     row = i % body_force.shape[0]
 
     for k in range(count[i]):
-        # histories are read only for slots within interaction range: a contact always crosses
-        # the adhesive gap (where its history is zeroed) before leaving it, as v dt << gap
-        j = nbr[k, i]
-        zero = wp.vec3(0.0)
-        if j < n_particles:
-            rj = radius[j]
-            d = xi - x[j]
-            dist2 = wp.length_sq(d)
-            reach = (ri + rj) * reach_factor
-            if dist2 < reach * reach and dist2 > 0.0:
-                dist = wp.sqrt(dist2)
-                delta = ri + rj - dist
-                r_eff = ri * rj / (ri + rj)
-                if delta > -m.adhesion_range * r_eff:
-                    nrm = d / dist
-                    a_i = ri - 0.5 * delta
-                    wj = w[j]
-                    v_rel = (vi - v[j]) - wp.cross(a_i * wi + (rj - 0.5 * delta) * wj, nrm)
-                    h_t = hist_t[k, i]
-                    h_r = zero
-                    if m.mu_r > 0.0:
-                        h_r = hist_r[k, i]
-                    fc, mr, ht, hr = contact_law(
-                        m,
-                        delta,
-                        nrm,
-                        v_rel,
-                        wi - wj,
-                        r_eff,
-                        inv_ii + inv_inertia[j],
-                        m.mu,
-                        m.mu_r,
-                        m.adhesion,
-                        h_t,
-                        h_r,
-                        dt,
-                    )
-                    f = f + fc
-                    t = t + wp.cross(-a_i * nrm, fc) + mr
-                    if half != 0:
-                        a_j = rj - 0.5 * delta
-                        wp.atomic_add(force, j, -fc)
-                        wp.atomic_add(torque, j, wp.cross(-a_j * nrm, fc) - mr)
-                    if dt > 0.0:
-                        # write only live or just-ended histories
-                        if wp.length_sq(ht) > 0.0 or wp.length_sq(h_t) > 0.0:
-                            hist_t[k, i] = ht
-                        if wp.length_sq(hr) > 0.0 or wp.length_sq(h_r) > 0.0:
-                            hist_r[k, i] = hr
-        else:
-            b = j - n_particles
-            xb = body_x[b]
-            dist, nrm, cp = body_closest(body_kind[b], xb, body_q[b], body_dims[b], xi)
-            delta = ri - dist
-            if delta > -m.adhesion_range * ri:
-                mu = m.mu
-                mu_r = m.mu_r
-                if body_mu[b] >= 0.0:
-                    mu = body_mu[b]
-                if body_mu_r[b] >= 0.0:
-                    mu_r = body_mu_r[b]
-                a_i = ri - 0.5 * delta
-                pc = xi - a_i * nrm
-                wb = body_omega[b]
-                v_rel = vi - wp.cross(a_i * wi, nrm) - (body_vel[b] + wp.cross(wb, pc - xb))
-                h_t = hist_t[k, i]
-                h_r = zero
-                if mu_r > 0.0:
-                    h_r = hist_r[k, i]
-                fc, mr, ht, hr = contact_law(
-                    m,
-                    delta,
-                    nrm,
-                    v_rel,
-                    wi - wb,
-                    ri,
-                    inv_ii,
-                    mu,
-                    mu_r,
-                    m.adhesion * body_adhesion[b],
-                    h_t,
-                    h_r,
-                    dt,
-                )
-                if wp.length_sq(fc) > 0.0 or wp.length_sq(mr) > 0.0:
-                    f = f + fc
-                    t = t + wp.cross(-a_i * nrm, fc) + mr
-                    wp.atomic_add(body_force, row, b, -fc)
-                    wp.atomic_add(body_torque, row, b, wp.cross(pc - xb, -fc) - mr)
-                if dt > 0.0:
-                    if wp.length_sq(ht) > 0.0 or wp.length_sq(h_t) > 0.0:
-                        hist_t[k, i] = ht
-                    if wp.length_sq(hr) > 0.0 or wp.length_sq(h_r) > 0.0:
-                        hist_r[k, i] = hr
+        f, t = slot_contact(
+            k, i, n_particles, m, xi, vi, wi, ri, inv_ii, reach_factor, row, x, v, w, radius,
+            inv_inertia, nbr, hist_t, hist_r, body_kind, body_x, body_q, body_dims, body_vel,
+            body_omega, body_mu, body_mu_r, body_adhesion, dt, half, force, torque, body_force,
+            body_torque, f, t,
+        )  # fmt: skip
 
     if half != 0:
         wp.atomic_add(force, i, f)
@@ -415,3 +473,59 @@ def contact_forces(
     else:
         force[i] = f
         torque[i] = t
+
+
+@wp.kernel
+def contact_forces_slots(
+    n_particles: int,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    w: wp.array[wp.vec3],
+    radius: wp.array[float],
+    inv_inertia: wp.array[float],
+    mat: wp.array[Material],
+    nbr: wp.array2d[wp.int32],
+    count: wp.array[wp.int32],
+    hist_t: wp.array2d[wp.vec3],
+    hist_r: wp.array2d[wp.vec3],
+    body_kind: wp.array[wp.int32],
+    body_x: wp.array[wp.vec3],
+    body_q: wp.array[wp.quat],
+    body_dims: wp.array[wp.vec3],
+    body_vel: wp.array[wp.vec3],
+    body_omega: wp.array[wp.vec3],
+    body_mu: wp.array[float],
+    body_mu_r: wp.array[float],
+    body_adhesion: wp.array[float],
+    dt: float,
+    half: int,
+    force: wp.array[wp.vec3],
+    torque: wp.array[wp.vec3],
+    body_force: wp.array2d[wp.vec3],
+    body_torque: wp.array2d[wp.vec3],
+):
+    """``contact_forces`` with one thread per list slot (``capacity x n`` threads, slot k of
+    particle i at tid = k n + i) instead of one per particle: the same contact law, each
+    slot's force and torque added atomically to its particle (force / torque pre-zeroed).
+
+    On a GPU a co-simulation's tens of thousands of particles fill less than one wave of
+    threads, each looping over its dozen or so slots one global load after another; a thread
+    per slot puts about 30 times as many loads in flight. Sums in atomic order: the particle
+    forces agree with ``contact_forces`` to rounding, not bit for bit.
+    """
+    tid = wp.tid()
+    i = tid % n_particles
+    k = tid // n_particles
+    if k < count[i]:
+        m = mat[0]
+        reach_factor = 1.0 + 0.25 * m.adhesion_range
+        f, t = slot_contact(
+            k, i, n_particles, m, x[i], v[i], w[i], radius[i], inv_inertia[i], reach_factor,
+            i % body_force.shape[0], x, v, w, radius, inv_inertia, nbr, hist_t, hist_r,
+            body_kind, body_x, body_q, body_dims, body_vel, body_omega, body_mu, body_mu_r,
+            body_adhesion, dt, half, force, torque, body_force, body_torque, wp.vec3(0.0),
+            wp.vec3(0.0),
+        )  # fmt: skip
+        if wp.length_sq(f) > 0.0 or wp.length_sq(t) > 0.0:
+            wp.atomic_add(force, i, f)
+            wp.atomic_add(torque, i, t)

@@ -47,6 +47,7 @@ from .contact import (
     Material,
     body_closest,
     contact_forces,
+    contact_forces_slots,
 )
 from .params import MicroParams, validate_radii_density
 
@@ -135,6 +136,10 @@ class SolverSettings:
     # come near the full list's (12 against 16 in a settled bed, more under a wheel)
     neighbour_capacity: int | None = None
     neighbour_list: str = "auto"  # "full" | "half" | "auto" (full on CUDA, half on CPU)
+    # threads of the contact kernel: "particle" (one per particle, looping over its slots),
+    # "slot" (one per list slot, atomic sums: fills a GPU at tens of thousands of grains) or
+    # "auto" (slot on CUDA, particle on CPU, where the particle kernel's sums are exact)
+    contact_threads: str = "auto"
     rebuild_fraction: float = 0.5  # rebuild once a particle used this share of its skin budget
     # the steps between two read-backs as one captured graph: None on CUDA when the driver has
     # conditional graph nodes (CUDA 12.4+), True also on CPU (Warp's CPU graphs), False never
@@ -161,6 +166,10 @@ class SolverSettings:
             raise ValueError("gravity must have three components")
         if self.neighbour_list not in ("auto", "full", "half"):
             raise ValueError(f"neighbour_list must be auto, full or half: {self.neighbour_list!r}")
+        if self.contact_threads not in ("auto", "particle", "slot"):
+            raise ValueError(
+                f"contact_threads must be auto, particle or slot: {self.contact_threads!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -717,6 +726,10 @@ class DemSolver:
         is_cuda = wp.get_device(self.device).is_cuda
         mode = s.neighbour_list if s.neighbour_list != "auto" else ("full" if is_cuda else "half")
         self.half = 1 if mode == "half" else 0
+        threads = s.contact_threads
+        self.slot_threads = threads == "slot" or (threads == "auto" and is_cuda)
+        # the sums are atomic (pre-zeroed forces) with a half list or a thread per slot
+        self._accumulate = bool(self.half or self.slot_threads)
         self.n = int(r.size)
         self.bodies = list(bodies)
         self.nb = len(self.bodies)
@@ -976,8 +989,8 @@ class DemSolver:
         )
         self._launch_contact, self._launch_contact_eval = (
             wp.launch(
-                contact_forces,
-                dim=self.n,
+                contact_forces_slots if self.slot_threads else contact_forces,
+                dim=self.n * self.nbr.shape[0] if self.slot_threads else self.n,
                 inputs=[
                     self.n,
                     self.x,
@@ -1129,7 +1142,7 @@ class DemSolver:
     def _substeps(self) -> None:
         """``substeps`` x (contact forces, particle integration, body update)."""
         for _ in range(self.substeps):
-            if self.half:
+            if self._accumulate:
                 self.f.zero_()
                 self.t.zero_()
             self._launch_contact.launch()
@@ -1494,7 +1507,7 @@ class DemSolver:
         """Contact forces and torques on every particle and body in the current state (no time
         advance, histories unchanged). Rebuilds the neighbour list."""
         self._rebuild()
-        if self.half:
+        if self._accumulate:
             self.f.zero_()
             self.t.zero_()
         self.body_force.zero_()
