@@ -66,6 +66,14 @@ def replay_grid(
     return pd.DataFrame(rows)
 
 
+def _tail(traj: pd.DataFrame, seconds: float) -> tuple[float, float]:
+    """Mean speed (km/h) and least-squares dv/dt (m/s^2) over a trajectory's last seconds:
+    where the run stood at its end, whatever any test says."""
+    w = traj[traj["t"] > traj["t"].iloc[-1] - seconds]
+    slope = np.polyfit(w["t"], w["v"], 1)[0] if len(w) > 1 else float("nan")
+    return MS_TO_KMH * float(w["v"].mean()), float(slope)
+
+
 def _cell(row: pd.Series) -> str:
     if row["status"] == "ok":
         return f"{row['v_kmh']:5.2f} @{row['sim_time']:4.1f}"
@@ -99,11 +107,14 @@ def main(argv: list[str] | None = None) -> int:
         grid.to_csv(args.out, index=False, float_format="%.6g")
     pairs = [(w, b) for w in args.windows for b in args.bounds]
     print(f"{len(runs)} runs from {args.dir}; v_max km/h @ simulated s, per window s / bound m/s^2")
+    print("  (last 2 s: the trajectory's mean speed over its last 2 s, km/h, and its dv/dt, m/s^2)")
     head = "".join(f" {f'{w:g}/{b:g}':>11}" for w, b in pairs)
-    print(f"  {'terrain':24} {'leg':7} {'end s':>5} |{head}")
+    print(f"  {'terrain':24} {'leg':7} {'end s':>5} {'last 2 s':>14} |{head}")
     for (terrain_id, leg), g in grid.groupby(["terrain_id", "leg"], sort=False):
+        v_end, a_end = _tail(runs[terrain_id, leg], 2.0)
         cells = "".join(f" {_cell(r):>11}" for _, r in g.iterrows())
-        print(f"  {terrain_id:24} {leg:7} {g['t_end'].iloc[0]:5.1f} |{cells}")
+        tail = f"{v_end:6.2f} {a_end:+.3f}"
+        print(f"  {terrain_id:24} {leg:7} {g['t_end'].iloc[0]:5.1f} {tail:>14} |{cells}")
     print("\n  window bound | ended  median_s  max_s | pairs  mean|dv|/v  class_agreement")
     for (w, b), g in grid.groupby(["window", "bound"], sort=False):
         ended = g["status"] != "timeout"
