@@ -9,3 +9,12 @@ cosim:
   # steady state (docs/cosimulation.md, "The steady test on grains"). Costs 0.8-1.7 s of
   # simulated time a run.
   settings: {steady_window: 4.0}
+# The calibration for DEM runs fixes the rolling resistance at 0.3 as a shape parameter
+# (config/rolling.yaml): only the DEM co-simulation drives on the SVM's picks, and there the
+# fixed picks carry the vehicle (soil 1 at 6.7 km/h, soil 4 at 5.0 on level ground, the
+# 80-set default-box campaign) where every free-mu_r pick for soil 1 immobilised it; the round
+# trip is no better either way within its replicates' scatter (docs/dem_soil.md, "Should
+# config.yaml fix mu_r?").
+calibration:
+  ranges:
+    mu_r: [0.3, 0.3]

@@ -10,6 +10,8 @@ calibration:
     preset: default
     overrides: {radius: 0.015, n_particles: 5926, shear_dt_fraction: null}
   device: auto
+  ranges:
+    mu_r: [0.3, 0.3]  # the DEM runs' fixed rolling resistance, as in config/dem.yaml
 cosim:
   terrain: dem
   dem: {radius: 0.015, device: auto}
