@@ -202,8 +202,10 @@ def test_replay_of_the_protocol_ends_where_the_run_did(slope_runs):
         assert got["time_to_steady"] == run.time_to_steady
         assert got["sim_time"] == pytest.approx(run.sim_time, abs=1e-9)
         assert got["v_max"] == run.v_max and got["mean_slip"] == run.mean_slip
-    cut = replay_protocol(full.trajectory.iloc[: int(len(full.trajectory) * 0.5)], st)
+    half = full.trajectory.iloc[: len(full.trajectory) // 2]
+    cut = replay_protocol(half, st)
     assert cut["status"] == "timeout" and math.isnan(cut["v_max"])  # 8 s: still accelerating
+    assert cut["sim_time"] == pytest.approx(half["t"].iloc[-1])  # as long as it was recorded
 
 
 def test_tighter_steady_bound_costs_time_and_nears_the_force_balance(slope_runs):

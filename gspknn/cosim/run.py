@@ -433,8 +433,8 @@ def replay_protocol(trajectory: pd.DataFrame, settings: CosimSettings) -> dict[s
         if verdict is not None:
             (status, reason, steady_start), s_end = verdict, s
             break
-    else:
-        k = len(t)
+    else:  # no test ended it: the run lasted at least the trajectory
+        k, s_end = len(t), int(steps[-1])
     win = slice(max(0, k - n_window), k)
     v_final = float(np.mean(v[win]))
     return {
