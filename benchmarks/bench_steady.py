@@ -32,7 +32,7 @@ import yaml  # noqa: E402
 from bench_convergence import paired  # noqa: E402
 
 from gspknn.config import validate_config  # noqa: E402
-from gspknn.cosim.run import CosimSettings, replay_protocol  # noqa: E402
+from gspknn.cosim.run import CosimSettings, _slope_fit, replay_protocol  # noqa: E402
 
 MS_TO_KMH = 3.6
 
@@ -70,8 +70,9 @@ def _tail(traj: pd.DataFrame, seconds: float) -> tuple[float, float]:
     """Mean speed (km/h) and least-squares dv/dt (m/s^2) over a trajectory's last seconds:
     where the run stood at its end, whatever any test says."""
     w = traj[traj["t"] > traj["t"].iloc[-1] - seconds]
-    slope = np.polyfit(w["t"], w["v"], 1)[0] if len(w) > 1 else float("nan")
-    return MS_TO_KMH * float(w["v"].mean()), float(slope)
+    t, v = w["t"].to_numpy(dtype=float), w["v"].to_numpy(dtype=float)
+    slope = _slope_fit(t, v) if len(w) > 1 else float("nan")  # the steady test's own fit
+    return MS_TO_KMH * float(v.mean()), slope
 
 
 def _cell(row: pd.Series) -> str:

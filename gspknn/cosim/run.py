@@ -183,6 +183,12 @@ TRAJECTORY_COLUMNS = ("t", "v", "slip", "sinkage", "gear", "engine_rpm", "thrott
                       "step", "t_shift")  # fmt: skip
 
 
+def _v_max(status: str, v_final: float) -> float:
+    """A record's v_max from its status: the window's mean speed if steady, 0 if immobilised,
+    NaN otherwise (a timeout or a failure never becomes a number)."""
+    return {"ok": v_final, "immobilised": 0.0}.get(status, math.nan)
+
+
 def window_verdict(
     tw: np.ndarray, vw: np.ndarray, sw: Any, t_last_shift: float, st: CosimSettings
 ) -> tuple[str, str, float] | None:
@@ -350,7 +356,7 @@ def simulate(
     wall = time.perf_counter() - wall0
     win = slice(-n_window, None)
     v_final = float(np.mean(vs[win])) if vs else math.nan
-    v_max = {"ok": v_final, "immobilised": 0.0}.get(status, math.nan)
+    v_max = _v_max(status, v_final)
     trajectory = None
     if st.trajectory:
         cols = list(TRAJECTORY_COLUMNS)
@@ -417,7 +423,7 @@ def replay_protocol(trajectory: pd.DataFrame, settings: CosimSettings) -> dict[s
     n_window = max(3, round(settings.steady_window / (every * dt)))
     status, reason = "timeout", f"no steady state within the trajectory ({t[-1]:.2f} s)"
     # the run's checks up to the step before its next sample would have been recorded
-    steady_start, k, s_end = math.nan, len(t), int(steps[-1]) + every - 1
+    steady_start, s_end = math.nan, int(steps[-1]) + every - 1
     for s in range(check_every, s_end + 1, check_every):
         k = s // every  # the samples the run holds at its check of step s
         if s * dt < settings.t_min or k < n_window:
@@ -440,7 +446,7 @@ def replay_protocol(trajectory: pd.DataFrame, settings: CosimSettings) -> dict[s
     return {
         "status": status,
         "reason": reason,
-        "v_max": {"ok": v_final, "immobilised": 0.0}.get(status, math.nan),
+        "v_max": _v_max(status, v_final),
         "time_to_steady": steady_start,
         "sim_time": s_end * dt,
         "v_final": v_final,

@@ -990,7 +990,7 @@ class DemSolver:
         self._launch_contact, self._launch_contact_eval = (
             wp.launch(
                 contact_forces_slots if self.slot_threads else contact_forces,
-                dim=self.n * self.nbr.shape[0] if self.slot_threads else self.n,
+                dim=self.n * self.capacity if self.slot_threads else self.n,
                 inputs=[
                     self.n,
                     self.x,
