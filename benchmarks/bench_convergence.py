@@ -18,7 +18,9 @@ scaled to the hifi radius, ``gspknn.calibration.similar_calibration``), which sa
 shear campaign at the cost of the size effect ``bench_shear.py --similar`` measures.
 
 The legs can run apart (on different machines, or a slice of the terrains per call: ``--legs``,
-``--start``, ``--n``, ``--jobs`` processes at once, ``--skip`` an earlier call's rows), each
+``--start``, ``--n``, ``--jobs`` processes at once, or threads with ``--threads``, which on
+CUDA run side by side on the card where processes take turns, ``--skip`` an earlier call's
+rows), each
 writing its rows to ``--out``; then ``--merge a.csv b.csv ...`` pairs the rows by terrain and
 prints the summary.
 
@@ -43,12 +45,14 @@ its ``dem`` overrides (``--dem`` / ``--dem-hifi``, JSON), and ``--settings`` ove
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
+import shlex
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -203,6 +207,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--settings", type=json.loads, default={}, help="cosim.settings overrides")
     p.add_argument("--device", default="auto")
     p.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
+    p.add_argument(
+        "--threads",
+        action="store_true",
+        help="the --jobs runs as threads of this process (on CUDA each DEM solver has its own"
+        " stream, and the runs share the card; processes take turns on it)",
+    )
     p.add_argument("--out", type=Path, default=None, help="CSV of the runs")
     p.add_argument("--progress", action="store_true", help="a line per simulated second of a run")
     p.add_argument(
@@ -227,6 +237,14 @@ def main(argv: list[str] | None = None) -> int:
         help="CSVs of runs already made (an earlier call's --out): their terrain and leg pairs"
         " are not run again",
     )
+    p.add_argument(
+        "--queue",
+        type=Path,
+        default=None,
+        help="a file of argument lines, each a call's terrains, calibration and legs over this"
+        " call's options: all their runs in the one pool of --jobs (with --threads, one process"
+        " sharing the card)",
+    )
     args = p.parse_args(argv)
 
     cfg = validate_config(yaml.safe_load(args.config.read_text()))
@@ -234,7 +252,48 @@ def main(argv: list[str] | None = None) -> int:
         df = pd.concat([pd.read_csv(f) for f in args.merge], ignore_index=True)
         print(summary(df, cfg["evaluation"]))
         return 0
-    cosim = cfg["cosim"]
+    if args.queue is None:
+        tasks, source = _tasks(p, args)
+    else:  # each line over this call's options (argparse keeps what a namespace holds)
+        tasks, sources = [], []
+        for line in args.queue.read_text().splitlines():
+            if line.strip() and not line.lstrip().startswith("#"):
+                t, src = _tasks(p, p.parse_args(shlex.split(line), copy.copy(args)))
+                tasks += t
+                sources.append(src)
+        source = "; ".join(sources)
+    if not tasks:
+        print("nothing to run")
+        return 0
+    print(
+        f"{len(tasks)} runs: {source}; device {args.device};"
+        f" {args.jobs} at once ({'threads' if args.threads else 'processes'})",
+        flush=True,
+    )
+    print("  leg     c_kpa phi_deg slope |  v_kmh      status wall_s slip sinkage_mm", flush=True)
+    rows = []
+    executor = ThreadPoolExecutor if args.threads else ProcessPoolExecutor
+    with executor(args.jobs) as pool:
+        for done in as_completed([pool.submit(_run, t) for t in tasks]):
+            out = done.result()
+            rows.append(out)
+            print(
+                f"  {out['leg']:7} {out['c_kpa']:5.2f} {out['phi_deg']:7.2f}"
+                f" {out['slope_deg']:5.1f} | {out['v_kmh']:6.2f} {out['status']:>11}"
+                f" {out['wall_s']:6.1f} {out['mean_slip']:.2f} {1e3 * out['sinkage']:6.1f}",
+                flush=True,
+            )
+            if out["status"] not in USABLE:
+                print(f"    {out['reason']}", flush=True)
+            if args.out:  # after every run: a call cut short keeps what it finished
+                pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
+    print(summary(pd.DataFrame(rows), cfg["evaluation"]))
+    return 0 if rows else 1
+
+
+def _tasks(p: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[tuple], str]:
+    """One call's runs (a leg of a terrain each) and what they are, from its arguments."""
+    cosim = validate_config(yaml.safe_load(args.config.read_text()))["cosim"]
     settings = {**cosim.get("settings", {}), **args.settings}
     if args.trajectories is not None:
         args.trajectories.mkdir(parents=True, exist_ok=True)
@@ -298,32 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if done:
         print(f"{len(done)} runs of --skip left out", flush=True)
-    if not tasks:
-        print("nothing to run")
-        return 0
-    print(
-        f"{len(terrains)} terrains: {source}; legs {args.legs}; device {args.device};"
-        f" {args.jobs} at once",
-        flush=True,
-    )
-    print("  leg     c_kpa phi_deg slope |  v_kmh      status wall_s slip sinkage_mm", flush=True)
-    rows = []
-    with ProcessPoolExecutor(args.jobs) as pool:
-        for done in as_completed([pool.submit(_run, t) for t in tasks]):
-            out = done.result()
-            rows.append(out)
-            print(
-                f"  {out['leg']:7} {out['c_kpa']:5.2f} {out['phi_deg']:7.2f}"
-                f" {out['slope_deg']:5.1f} | {out['v_kmh']:6.2f} {out['status']:>11}"
-                f" {out['wall_s']:6.1f} {out['mean_slip']:.2f} {1e3 * out['sinkage']:6.1f}",
-                flush=True,
-            )
-            if out["status"] not in USABLE:
-                print(f"    {out['reason']}", flush=True)
-            if args.out:  # after every run: a call cut short keeps what it finished
-                pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
-    print(summary(pd.DataFrame(rows), cfg["evaluation"]))
-    return 0 if rows else 1
+    source = f"{len(terrains)} terrains: {source}, legs {' '.join(args.legs)}"
+    return tasks, source
 
 
 if __name__ == "__main__":

@@ -11,6 +11,11 @@ default: the vehicle continues its Bekker-Wong steady state, ``DemTerrainSetting
     python benchmarks/bench_cosim_dem.py --device cuda:0 --t-max 2
     python benchmarks/bench_cosim_dem.py --device cpu --t-max 0.5
 
+``--threads N`` runs N such co-simulations at once, each in a thread of this process with its
+own DEM solver on its own CUDA stream (``gspknn.dem.solver``: separate processes only take
+turns on a card), and prints each run's figures and the card's throughput in simulated
+seconds per wall second over the span in which all of them were stepping.
+
 ``--profile N`` runs the co-simulation under cProfile and prints its N most expensive functions
 by own time: on CUDA the kernels run asynchronously, so the host's share of an exchange step
 (vehicle, coupling glue, launches) shows apart from the waits for the device (in the
@@ -46,7 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--slope", type=float, default=0.0)
     p.add_argument("--dem", type=json.loads, default={}, help="DemTerrainSettings overrides")
     p.add_argument("--profile", type=int, default=0, help="print the N top functions (cProfile)")
+    p.add_argument("--threads", type=int, default=1, help="co-simulations at once (threads)")
     args = p.parse_args(argv)
+    if args.threads > 1:
+        return _concurrent(args)
 
     veh = HMMWVParams()
     dem = DemTerrainSettings.from_dict({**args.dem, "device": args.device})
@@ -85,6 +93,58 @@ def main(argv: list[str] | None = None) -> int:
         f"projected co-simulation: {build + 20.0 * per_sim_s:.0f} s from rest (20 simulated s),"
         f" {build + 4.0 * per_sim_s:.0f} s continuing a Bekker-Wong steady state (4 s)"
     )
+    return 0
+
+
+def _concurrent(args: argparse.Namespace) -> int:
+    """``--threads N``: N co-simulations at once, one thread each (module docstring)."""
+    import threading
+
+    veh = HMMWVParams()
+    dem = DemTerrainSettings.from_dict({**args.dem, "device": args.device})
+    st = CosimSettings(dt=dem.exchange_dt, t_max=args.t_max, t_min=args.t_max + 1.0)
+    out: list[dict | None] = [None] * args.threads
+    errors: list[BaseException] = []
+
+    def run(k: int) -> None:
+        try:
+            terr = DemTerrain(
+                WheelGeometry(veh.tire_radius, veh.tire_width), MICRO, args.slope, dem, dt=st.dt
+            )
+            t0 = time.perf_counter()
+            rec = simulate(args.slope, terr, veh, st, terrain_kind="dem")
+            t1 = time.perf_counter()
+            out[k] = {"rec": rec, "stats": terr.stats, "start": t0 + terr.stats.settle_wall_s}
+            out[k]["end"] = t1
+        except BaseException as err:  # reported after the join, so no thread hangs the rest
+            errors.append(err)
+
+    t0 = time.perf_counter()
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(args.threads)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
+    print(f"{args.threads} co-simulations at once, one thread and CUDA stream each")
+    for k, o in enumerate(out):
+        rec, s = o["rec"], o["stats"]
+        stepping = o["end"] - o["start"]
+        print(
+            f"  run {k}: {s.particles} particles, build {s.settle_wall_s:.1f} s, stepping"
+            f" {stepping:.1f} s for {rec.sim_time:.2f} simulated s ="
+            f" {stepping / rec.sim_time:.1f} wall s per simulated s; {rec.status};"
+            f" v at t_max {3.6 * rec.v_final:.2f} km/h, slip {rec.mean_slip:.3f}"
+        )
+    span = min(o["end"] for o in out) - max(o["start"] for o in out)
+    if span > 0:
+        # simulated time each run covered while all were stepping, from its own mean rate
+        sim = sum(o["rec"].sim_time * span / (o["end"] - o["start"]) for o in out)
+        print(
+            f"all {args.threads} stepping for {span:.1f} s: {sim / span:.3f} simulated s per"
+            f" wall s together; wall {time.perf_counter() - t0:.1f} s in all"
+        )
     return 0
 
 

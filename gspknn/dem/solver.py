@@ -13,6 +13,13 @@ conditional node in it); on CPU the same pre-recorded launches run directly (``u
 captures them there too, into Warp's CPU graphs, which replay them bit for bit). A failed
 capture warns and falls back to direct launches.
 
+Streams and threads. On CUDA every solver issues its work on a stream of its own, so that
+several solvers driven from threads of one process (several co-simulations sharing a card) run
+their kernels side by side; separate processes only take turns on a card. Warp's current stream
+is one per device and process, so a solver sets it to its own under a process-wide lock for
+each of its calls (``_on_stream``) and waits for its results (``_fetch``, the guard's read-back
+at every ``check``) on its own stream with the lock released.
+
 Time step (stated criterion). For the stiffest pair mode of the smallest particle,
 
     dt_crit = C_CRIT * sqrt(m_min / k_eff) * (sqrt(1 + zeta^2) - zeta),   C_CRIT = 0.5,
@@ -29,9 +36,12 @@ two. An explicitly requested dt above dt_crit raises ValueError; the default dt 
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
+import threading
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
@@ -74,6 +84,20 @@ _ST_VALUES = _FLAG_COUNT
 _ST_ENERGY = _FLAG_COUNT + _VAL_COUNT
 _ST_REBUILDS = _ST_ENERGY + 1
 _ST_BODIES = _ST_REBUILDS + 1
+
+_DEVICE_LOCK = threading.RLock()
+"""Held while a solver's call has its stream as the device's current one (module docstring)."""
+
+
+def _on_stream(method: Callable) -> Callable:
+    """Run a ``DemSolver`` method with the solver's stream current, under ``_DEVICE_LOCK``."""
+
+    @functools.wraps(method)
+    def wrapper(self: DemSolver, *args: Any, **kwargs: Any) -> Any:
+        with self._stream_scope():
+            return method(self, *args, **kwargs)
+
+    return wrapper
 
 
 class DemError(RuntimeError):
@@ -724,6 +748,9 @@ class DemSolver:
             raise TypeError("micro must be a MicroParams")
         self.device = resolve_device(device)
         is_cuda = wp.get_device(self.device).is_cuda
+        # CUDA: this solver's own stream (module docstring); the pinned read-back buffers
+        self.stream: wp.Stream | None = wp.Stream(self.device) if is_cuda else None
+        self._pinned: dict[int, tuple[wp.array, wp.array]] = {}
         mode = s.neighbour_list if s.neighbour_list != "auto" else ("full" if is_cuda else "half")
         self.half = 1 if mode == "half" else 0
         threads = s.contact_threads
@@ -775,55 +802,71 @@ class DemSolver:
             raise ValueError("velocities must be a finite array shaped like positions")
         cap = int(s.neighbour_capacity or (24 if self.half else 32))
         self.capacity = cap
+        with self._stream_scope(), wp.ScopedDevice(dev):
+            self._allocate(x0, vel0, r, inertia, cap, micro, domain)
+
+    def _allocate(
+        self,
+        x0: np.ndarray,
+        vel0: np.ndarray,
+        r: np.ndarray,
+        inertia: np.ndarray,
+        cap: int,
+        micro: MicroParams,
+        domain: tuple[Sequence[float], Sequence[float]] | None,
+    ) -> None:
+        """The device arrays, the cell grid, the material, the recorded launches and the graph
+        cache (on the solver's stream)."""
+        s = self.settings
+        is_cuda = self.stream is not None
         n = self.n
-        with wp.ScopedDevice(dev):
-            self.x = wp.array(x0, dtype=wp.vec3)
-            self.v = wp.array(vel0, dtype=wp.vec3)
-            self.w = wp.zeros(n, dtype=wp.vec3)
-            self.f = wp.zeros(n, dtype=wp.vec3)
-            self.t = wp.zeros(n, dtype=wp.vec3)
-            self.x_ref = wp.array(x0, dtype=wp.vec3)
-            self.r = wp.array(r, dtype=float)
-            self.mass = wp.array(self.masses, dtype=float)
-            self.inv_mass = wp.array(1.0 / self.masses, dtype=float)
-            self.inv_inertia = wp.array(1.0 / inertia, dtype=float)
-            self.energy = wp.zeros(n, dtype=float)
-            # slot k of particle i is [k, i] in every kernel; on CUDA slot-major (coalesced
-            # across threads), on CPU a transposed view of particle-major storage (one thread
-            # walks its own slots, contiguous in memory)
-            # the Verlet list with its histories, and the one a rebuild writes (from it) before
-            # it is adopted
-            self.nbr = self._slots(cap, n, wp.int32, -1)
-            self.count = wp.zeros(n, dtype=wp.int32)
-            self.ht = self._slots(cap, n, wp.vec3)
-            self.hr = self._slots(cap, n, wp.vec3)
-            self._nbr_new = self._slots(cap, n, wp.int32, -1)
-            self._count_new = wp.zeros(n, dtype=wp.int32)
-            self._ht_new = self._slots(cap, n, wp.vec3)
-            self._hr_new = self._slots(cap, n, wp.vec3)
-            self.mat = wp.zeros(1, dtype=Material)
-            self.flags = wp.zeros(_FLAG_COUNT, dtype=wp.int32)
-            self.values = wp.zeros(_VAL_COUNT, dtype=float)
-            self.energy_sum = wp.zeros(1, dtype=float)
-            self._status = wp.zeros(_ST_BODIES + 6 * self.nb, dtype=float)
-            self._need = wp.full(1, 1, dtype=wp.int32)  # a rebuild before the next step
-            self._rebuilds = wp.zeros(1, dtype=wp.int32)
-            self._alloc_bodies()
-            # the cell grid: the particles' extent plus margins, wrapped beyond it (a spatial
-            # hash); at most about CELLS_PER_PARTICLE buckets per particle, at least 4 a side
-            lo, hi = x0.min(axis=0), x0.max(axis=0)
-            if domain is not None:  # the region the grains will spread over, if larger
-                lo = np.minimum(lo, np.asarray(domain[0], dtype=np.float64))
-                hi = np.maximum(hi, np.asarray(domain[1], dtype=np.float64))
-            extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
-            dims = np.array([min(256, max(4, math.ceil(e / self.cell))) for e in extent])
-            budget = max(64, CELLS_PER_PARTICLE * n)
-            if dims.prod() > budget:
-                dims = np.maximum(4, np.floor(dims * (budget / dims.prod()) ** (1 / 3)))
-            self.cell_dims = wp.vec3i(*(int(d) for d in dims))
-            self.inv_cell = float(np.float32(1.0) / np.float32(self.cell))
-            self.cell_count = wp.zeros(int(dims.prod()), dtype=wp.int32)
-            self.cell_items = wp.full((int(dims.prod()), CELL_CAPACITY), -1, dtype=wp.int32)
+        self.x = wp.array(x0, dtype=wp.vec3)
+        self.v = wp.array(vel0, dtype=wp.vec3)
+        self.w = wp.zeros(n, dtype=wp.vec3)
+        self.f = wp.zeros(n, dtype=wp.vec3)
+        self.t = wp.zeros(n, dtype=wp.vec3)
+        self.x_ref = wp.array(x0, dtype=wp.vec3)
+        self.r = wp.array(r, dtype=float)
+        self.mass = wp.array(self.masses, dtype=float)
+        self.inv_mass = wp.array(1.0 / self.masses, dtype=float)
+        self.inv_inertia = wp.array(1.0 / inertia, dtype=float)
+        self.energy = wp.zeros(n, dtype=float)
+        # slot k of particle i is [k, i] in every kernel; on CUDA slot-major (coalesced
+        # across threads), on CPU a transposed view of particle-major storage (one thread
+        # walks its own slots, contiguous in memory)
+        # the Verlet list with its histories, and the one a rebuild writes (from it) before
+        # it is adopted
+        self.nbr = self._slots(cap, n, wp.int32, -1)
+        self.count = wp.zeros(n, dtype=wp.int32)
+        self.ht = self._slots(cap, n, wp.vec3)
+        self.hr = self._slots(cap, n, wp.vec3)
+        self._nbr_new = self._slots(cap, n, wp.int32, -1)
+        self._count_new = wp.zeros(n, dtype=wp.int32)
+        self._ht_new = self._slots(cap, n, wp.vec3)
+        self._hr_new = self._slots(cap, n, wp.vec3)
+        self.mat = wp.zeros(1, dtype=Material)
+        self.flags = wp.zeros(_FLAG_COUNT, dtype=wp.int32)
+        self.values = wp.zeros(_VAL_COUNT, dtype=float)
+        self.energy_sum = wp.zeros(1, dtype=float)
+        self._status = wp.zeros(_ST_BODIES + 6 * self.nb, dtype=float)
+        self._need = wp.full(1, 1, dtype=wp.int32)  # a rebuild before the next step
+        self._rebuilds = wp.zeros(1, dtype=wp.int32)
+        self._alloc_bodies()
+        # the cell grid: the particles' extent plus margins, wrapped beyond it (a spatial
+        # hash); at most about CELLS_PER_PARTICLE buckets per particle, at least 4 a side
+        lo, hi = x0.min(axis=0), x0.max(axis=0)
+        if domain is not None:  # the region the grains will spread over, if larger
+            lo = np.minimum(lo, np.asarray(domain[0], dtype=np.float64))
+            hi = np.maximum(hi, np.asarray(domain[1], dtype=np.float64))
+        extent = np.maximum(hi - lo, self.cell) + 4.0 * self.cell
+        dims = np.array([min(256, max(4, math.ceil(e / self.cell))) for e in extent])
+        budget = max(64, CELLS_PER_PARTICLE * n)
+        if dims.prod() > budget:
+            dims = np.maximum(4, np.floor(dims * (budget / dims.prod()) ** (1 / 3)))
+        self.cell_dims = wp.vec3i(*(int(d) for d in dims))
+        self.inv_cell = float(np.float32(1.0) / np.float32(self.cell))
+        self.cell_count = wp.zeros(int(dims.prod()), dtype=wp.int32)
+        self.cell_items = wp.full((int(dims.prod()), CELL_CAPACITY), -1, dtype=wp.int32)
         self.set_micro(micro)
         self._record_launches()
         # graphs of m steps (by m); None: the launches run directly
@@ -833,6 +876,35 @@ class DemSolver:
         self.graphs: dict[int, Any] | None = {} if use else None
 
     # ------------------------------------------------------------------ setup
+
+    @contextlib.contextmanager
+    def _stream_scope(self) -> Iterator[None]:
+        """This solver's stream as the device's current one, under ``_DEVICE_LOCK`` (CUDA; on
+        CPU, where launches run in the calling thread, nothing)."""
+        if self.stream is None:
+            yield
+            return
+        with _DEVICE_LOCK, wp.ScopedStream(self.stream, sync_enter=False):
+            yield
+
+    def _fetch(self, *arrays: wp.array) -> list[np.ndarray]:
+        """Host copies of device arrays. On CUDA they are copied on this solver's stream into
+        pinned buffers, and the wait for them holds no lock: other solvers' threads go on
+        launching meanwhile (``numpy()`` would copy on the CUDA default stream, which waits for
+        every stream of the device)."""
+        if self.stream is None:
+            return [a.numpy() for a in arrays]
+        hosts = []
+        with self._stream_scope():
+            for a in arrays:
+                entry = self._pinned.get(id(a))
+                if entry is None or entry[0] is not a:
+                    host = wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True)
+                    entry = self._pinned[id(a)] = (a, host)
+                wp.copy(entry[1], a, stream=self.stream)
+                hosts.append(entry[1])
+        wp.synchronize_stream(self.stream)
+        return [h.numpy().copy() for h in hosts]
 
     def _slots(self, cap: int, n: int, dtype: Any, value: Any = 0) -> wp.array:
         """A (cap, n) per-contact array: contiguous on CUDA, a transposed (n, cap) on CPU."""
@@ -1135,6 +1207,7 @@ class DemSolver:
         self._launch_adopt.launch()
         self._launch_finish.launch()
 
+    @_on_stream
     def request_rebuild(self) -> None:
         """Rebuild the neighbour list before the next step."""
         self._need.fill_(1)
@@ -1161,6 +1234,7 @@ class DemSolver:
             self._launch_guard.launch()
             self._launch_schedule[1].launch()
 
+    @_on_stream
     def _run_steps(self, m: int) -> None:
         """``m`` steps: their graph (captured at its first use) or direct launches. A graph
         that fails to capture, or to instantiate at its first launch (where CUDA checks what a
@@ -1193,6 +1267,7 @@ class DemSolver:
 
     # ------------------------------------------------------------------ parameters and bodies
 
+    @_on_stream
     def set_micro(self, micro: MicroParams) -> None:
         """Change the contact parameters (between steps; the time step stays as it was, and a
         change of mu_r restarts the rolling springs)."""
@@ -1216,6 +1291,7 @@ class DemSolver:
             self._hr_new.zero_()
         self.micro = micro
 
+    @_on_stream
     def set_time_step(self, dt: float) -> None:
         """Change the time step (s) between steps: the launches are recorded anew with it and
         captured graphs dropped. Raises ValueError above the stable limit of the current
@@ -1241,6 +1317,7 @@ class DemSolver:
             raise IndexError(f"body index {body} out of range (0..{self.nb - 1})")
         return int(body)
 
+    @_on_stream
     def _set_row(self, arr: wp.array, idx: int, value: Any) -> None:
         host = arr.numpy()
         host[idx] = value
@@ -1298,6 +1375,7 @@ class DemSolver:
             self._set_row(self.body_q, b, _quat_normalised(rotation).astype(np.float32))
         self.request_rebuild()
 
+    @_on_stream
     def set_body_states(
         self,
         bodies: Sequence[int],
@@ -1334,6 +1412,7 @@ class DemSolver:
             device=self.device,
         )
 
+    @_on_stream
     def relocate_particles(
         self,
         positions: np.ndarray,
@@ -1377,12 +1456,15 @@ class DemSolver:
                     hist.assign(h)
         self.request_rebuild()
 
+    @_on_stream
     def body_positions(self) -> np.ndarray:
         return self.body_x.numpy()[: self.nb].astype(np.float64)
 
+    @_on_stream
     def body_velocities(self) -> np.ndarray:
         return self.body_vel.numpy()[: self.nb].astype(np.float64)
 
+    @_on_stream
     def reset_body_forces(self) -> None:
         self.body_force_sum.zero_()
         self.body_torque_sum.zero_()
@@ -1433,9 +1515,10 @@ class DemSolver:
     def check(self, steps: int = 1) -> None:
         """Read the guard back: raise SimulationUnstable (naming the cause) or
         NeighbourCapacityError for anything flagged over the last ``steps`` steps."""
-        wp.utils.array_sum(self.energy, out=self.energy_sum)
-        self._launch_gather.launch()
-        status = self._status.numpy().astype(np.float64)  # the one read-back of a check
+        with self._stream_scope():
+            wp.utils.array_sum(self.energy, out=self.energy_sum)
+            self._launch_gather.launch()
+        status = self._fetch(self._status)[0].astype(np.float64)  # the check's one read-back
         flags = status[:_ST_VALUES].astype(np.int64)
         values = status[_ST_VALUES:_ST_ENERGY]
         ke = float(status[_ST_ENERGY])
@@ -1489,12 +1572,14 @@ class DemSolver:
         where = ", ".join(f"{c:.4g}" for c in x[i])
         return f"grain {i} (r = {self.radii[i]:.3g} m), at ({where}) m"
 
+    @_on_stream
     def _fastest(self) -> str:
         """Where the fastest grain is (read back only when a check fails)."""
         v = self.velocities()
         i = int(np.argmax((v * v).sum(1)))
         return f"the fastest, {self._grain(i, self.positions())}"
 
+    @_on_stream
     def _farthest(self) -> str:
         """Which grain moved farthest since the last neighbour rebuild, and how fast it goes
         (read back only when the skin check fails): a grain thrown fast, or a blow-up."""
@@ -1503,6 +1588,7 @@ class DemSolver:
         speed = float(np.linalg.norm(self.velocities()[i]))
         return f"the farthest, {self._grain(i, x)}, moving at {speed:.3g} m/s"
 
+    @_on_stream
     def contact_forces(self) -> ContactForces:
         """Contact forces and torques on every particle and body in the current state (no time
         advance, histories unchanged). Rebuilds the neighbour list."""
@@ -1526,14 +1612,15 @@ class DemSolver:
     # ------------------------------------------------------------------ state access
 
     def positions(self) -> np.ndarray:
-        return self.x.numpy().astype(np.float64)
+        return self._fetch(self.x)[0].astype(np.float64)
 
     def velocities(self) -> np.ndarray:
-        return self.v.numpy().astype(np.float64)
+        return self._fetch(self.v)[0].astype(np.float64)
 
     def angular_velocities(self) -> np.ndarray:
-        return self.w.numpy().astype(np.float64)
+        return self._fetch(self.w)[0].astype(np.float64)
 
+    @_on_stream
     def set_velocities(self, v: np.ndarray, w: np.ndarray | None = None) -> None:
         self.v.assign(np.asarray(v, dtype=np.float32))
         if w is not None:
@@ -1548,6 +1635,7 @@ class DemSolver:
             0.5 * (self.masses * (v * v).sum(1)).sum() + 0.5 * (inertia * (w * w).sum(1)).sum()
         )
 
+    @_on_stream
     def contact_counts(self) -> np.ndarray:
         """Neighbour-list entries per particle (contacts plus skin candidates; pairs once in
         half mode)."""
@@ -1586,6 +1674,7 @@ class DemSolver:
         }
         return d
 
+    @_on_stream
     def snapshot(self) -> Snapshot:
         """Copy the full state (restorable with ``restore``)."""
         arrays = {k: wp.clone(a) for k, a in self._state_arrays().items()}
@@ -1597,6 +1686,7 @@ class DemSolver:
             body_sizes=[tuple(float(v) for v in b.size) for b in self.bodies],
         )
 
+    @_on_stream
     def restore(self, snap: Snapshot) -> None:
         """Restore a snapshot in place (array pointers, hence CUDA graphs, stay valid)."""
         for k, a in self._state_arrays().items():

@@ -1,0 +1,103 @@
+"""Solvers driven from threads of one process (several co-simulations sharing a card): each gives
+what it gives when run alone, bit for bit, on the CPU and, where there is one, on CUDA, where
+each solver steps on a stream of its own (``gspknn.dem.solver``)."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+import warp as wp
+
+from gspknn.dem import Body, DemSolver, MicroParams, ParticleSpec, SolverSettings
+from gspknn.dem.packing import lattice_particles, open_box
+
+SPEC = ParticleSpec(radius=0.02, spread=0.2, density=2500.0)
+MICRO = MicroParams(kn=2.0e6, ks=1.0e6, bn=120.0, bs=40.0, mu=0.4, mu_r=0.05, cohesion=1e4)
+DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+
+
+def _solver(device: str, seed: int) -> DemSolver:
+    """A bed of 300 grains in an open box with a wheel-like cylinder pressed into it. On CUDA
+    the particle kernel on a full list: its particle sums have a fixed order (the slot kernel's
+    atomics do not)."""
+    rng = np.random.default_rng(seed)
+    side = 0.24
+    x, r = lattice_particles((0, 0, 0), (side, side, np.inf), SPEC, 300, rng)
+    top = float((x[:, 2] + r).max())
+    wheel = Body("cylinder", (0.06, 0.12, top + 0.062), (0.06, 0.05, 0.0))
+    settings = SolverSettings(substeps=5, contact_threads="particle", neighbour_list="full")
+    if device == "cpu":
+        settings = SolverSettings(substeps=5)
+    return DemSolver(x, r, SPEC.density, MICRO, [*open_box(side, side, top, 0.04), wheel],
+                     settings, device)  # fmt: skip
+
+
+def _drive(s: DemSolver, exchanges: int = 24) -> dict[str, np.ndarray]:
+    """Exchange steps as a co-simulation makes them: prescribe the wheel's pose and twist,
+    step, read its reaction back; the positions read now and then (the patch scans)."""
+    wheel = s.nb - 1
+    x0 = s.body_positions()[wheel].copy()
+    forces = []
+    for k in range(exchanges):
+        t = (k + 1) * 5 * s.substeps * s.dt
+        pos = x0 + np.array([0.5 * t, 0.0, -2.0 * t])
+        q = np.array([0.0, 0.0, 0.0, 1.0])
+        s.set_body_states([wheel], pos[None], q[None], [[0.5, 0.0, -2.0]], [[0.0, 8.0, 0.0]])
+        s.reset_body_forces()
+        s.step(5)
+        forces.append(s.body_forces(reset=False)[0][wheel])
+        if k % 4 == 3:
+            s.positions()
+    return {
+        "x": s.positions(),
+        "v": s.velocities(),
+        "w": s.angular_velocities(),
+        "wheel_force": np.array(forces),
+    }
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_solvers_in_threads_give_their_runs_alone(device: str) -> None:
+    seeds = (3, 4, 5)
+    alone = [_drive(_solver(device, seed)) for seed in seeds]
+    together: list[dict | None] = [None] * len(seeds)
+    errors: list[BaseException] = []
+    start = threading.Barrier(len(seeds))
+
+    def run(k: int) -> None:
+        try:
+            s = _solver(device, seeds[k])
+            start.wait()
+            together[k] = _drive(s)
+        except BaseException as err:
+            errors.append(err)
+            start.abort()
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(len(seeds))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    for a, b in zip(alone, together, strict=True):
+        for key in ("x", "v", "w"):
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+        # the wheel pushed into the bed carries load, and each run its own
+        assert np.abs(a["wheel_force"]).max() > 10.0
+        if device == "cpu":
+            np.testing.assert_array_equal(a["wheel_force"], b["wheel_force"])
+        else:  # a body's reaction is an atomic sum: its order varies
+            np.testing.assert_allclose(a["wheel_force"], b["wheel_force"], rtol=1e-4, atol=1e-3)
+    assert not np.array_equal(alone[0]["x"], alone[1]["x"])
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_each_cuda_solver_has_a_stream_of_its_own(device: str) -> None:
+    a, b = _solver(device, 3), _solver(device, 3)
+    if device == "cpu":
+        assert a.stream is None and b.stream is None
+    else:
+        assert a.stream is not None and a.stream != b.stream
+        assert a.stream != wp.get_device(device).null_stream
