@@ -86,7 +86,69 @@ _ST_REBUILDS = _ST_ENERGY + 1
 _ST_BODIES = _ST_REBUILDS + 1
 
 _DEVICE_LOCK = threading.RLock()
-"""Held while a solver's call has its stream as the device's current one (module docstring)."""
+"""Held while a solver's call has its stream as the device's current one (module docstring);
+on CPU, where a Warp kernel runs in the calling thread, while a solver launches (concurrent
+CPU kernels of one process are not safe in Warp)."""
+
+
+class _CaptureGate:
+    """Keeps graph captures and waits on streams apart. Warp refuses to wait on any stream of a
+    device while a graph capture is open on it, and a solver waits on its stream without
+    ``_DEVICE_LOCK`` (which a capture holds): so a capture opens only while no solver waits, and
+    a wait begins only while no capture is open (many waits at once)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._waits = 0
+        self._captures = 0
+
+    @contextlib.contextmanager
+    def waiting(self) -> Iterator[None]:
+        with self._cond:
+            self._cond.wait_for(lambda: self._captures == 0)
+            self._waits += 1
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._waits -= 1
+                self._cond.notify_all()
+
+    @contextlib.contextmanager
+    def capturing(self) -> Iterator[None]:
+        with self._cond:
+            self._cond.wait_for(lambda: self._waits == 0)
+            self._captures += 1
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._captures -= 1
+                self._cond.notify_all()
+
+
+_CAPTURE_GATE = _CaptureGate()
+
+_RELEASED: list[dict[str, Any]] = []
+"""The device objects (arrays, stream, graphs) of solvers dropped while another thread held
+``_DEVICE_LOCK``: freed by the next solver call that takes the lock, so that Warp never frees
+device memory or destroys a stream beside another thread's launches."""
+
+
+def _free(dropped: list[dict[str, Any]]) -> None:
+    """Drop dropped solvers' device objects (under ``_DEVICE_LOCK``), their streams idle first."""
+    for held in dropped:
+        stream = held.get("stream")
+        if stream is not None:
+            with _CAPTURE_GATE.waiting():
+                wp.synchronize_stream(stream)
+        held.clear()
+
+
+def _free_released() -> None:
+    """Free what dropped solvers handed over (``_RELEASED``); under ``_DEVICE_LOCK``."""
+    while _RELEASED:
+        _free([_RELEASED.pop()])
 
 
 def _on_stream(method: Callable) -> Callable:
@@ -120,6 +182,8 @@ class NeighbourCapacityError(DemError):
 def resolve_device(device: str | None = "auto") -> str:
     """``"auto"`` (or None): ``cpu`` without CUDA, else a CUDA device chosen so that concurrent
     jobs spread over the visible GPUs (``gspknn.dem.devices``); anything else as given."""
+    with _DEVICE_LOCK:  # Warp's lazy initialisation is not safe from two threads at once
+        wp.init()
     if device is None or device == "auto":
         from .devices import auto_device
 
@@ -749,7 +813,8 @@ class DemSolver:
         self.device = resolve_device(device)
         is_cuda = wp.get_device(self.device).is_cuda
         # CUDA: this solver's own stream (module docstring); the pinned read-back buffers
-        self.stream: wp.Stream | None = wp.Stream(self.device) if is_cuda else None
+        with _DEVICE_LOCK:
+            self.stream: wp.Stream | None = wp.Stream(self.device) if is_cuda else None
         self._pinned: dict[int, tuple[wp.array, wp.array]] = {}
         mode = s.neighbour_list if s.neighbour_list != "auto" else ("full" if is_cuda else "half")
         self.half = 1 if mode == "half" else 0
@@ -879,13 +944,31 @@ class DemSolver:
 
     @contextlib.contextmanager
     def _stream_scope(self) -> Iterator[None]:
-        """This solver's stream as the device's current one, under ``_DEVICE_LOCK`` (CUDA; on
-        CPU, where launches run in the calling thread, nothing)."""
+        """This solver's stream as the device's current one, under ``_DEVICE_LOCK`` (on CPU
+        the lock alone)."""
         if self.stream is None:
-            yield
+            with _DEVICE_LOCK:
+                yield
             return
-        with _DEVICE_LOCK, wp.ScopedStream(self.stream, sync_enter=False):
-            yield
+        with _DEVICE_LOCK:
+            _free_released()
+            with wp.ScopedStream(self.stream, sync_enter=False):
+                yield
+
+    def __del__(self) -> None:
+        """Free the device objects under ``_DEVICE_LOCK`` now, or hand them to the next solver
+        call that takes it (``_RELEASED``)."""
+        if getattr(self, "stream", None) is None or _DEVICE_LOCK is None:  # CPU; shutdown
+            return
+        held = vars(self).copy()
+        vars(self).clear()
+        if _DEVICE_LOCK.acquire(blocking=False):
+            try:
+                _free([held])
+            finally:
+                _DEVICE_LOCK.release()
+        else:
+            _RELEASED.append(held)
 
     def _fetch(self, *arrays: wp.array) -> list[np.ndarray]:
         """Host copies of device arrays. On CUDA they are copied on this solver's stream into
@@ -903,7 +986,8 @@ class DemSolver:
                     entry = self._pinned[id(a)] = (a, host)
                 wp.copy(entry[1], a, stream=self.stream)
                 hosts.append(entry[1])
-        wp.synchronize_stream(self.stream)
+        with _CAPTURE_GATE.waiting():
+            wp.synchronize_stream(self.stream)
         return [h.numpy().copy() for h in hosts]
 
     def _slots(self, cap: int, n: int, dtype: Any, value: Any = 0) -> wp.array:
@@ -1247,7 +1331,7 @@ class DemSolver:
         fresh = graph is None
         try:
             if fresh:
-                with wp.ScopedCapture(device=self.device) as cap:
+                with _CAPTURE_GATE.capturing(), wp.ScopedCapture(device=self.device) as cap:
                     self._steps(m)
                 graph = cap.graph
             wp.capture_launch(graph)
