@@ -101,3 +101,44 @@ def test_each_cuda_solver_has_a_stream_of_its_own(device: str) -> None:
     else:
         assert a.stream is not None and a.stream != b.stream
         assert a.stream != wp.get_device(device).null_stream
+
+
+COLD_START = """
+import threading
+import warp._src.context as C
+from gspknn.dem import DemSolver, MicroParams, ParticleSpec
+from gspknn.dem.packing import lattice_particles, open_box
+import numpy as np
+
+made = []
+init = C.Runtime.__init__
+def counting_init(self, *a, **k):
+    made.append(1)
+    init(self, *a, **k)
+C.Runtime.__init__ = counting_init
+spec = ParticleSpec(radius=0.02, spread=0.2, density=2500.0)
+start = threading.Barrier(4)
+def run():
+    x, r = lattice_particles((0, 0, 0), (0.12, 0.12, np.inf), spec, 40, np.random.default_rng(1))
+    start.wait()
+    s = DemSolver(x, r, 2500.0, MicroParams(), open_box(0.12, 0.12, 0.3, 0.04), device="cpu")
+    s.step(2)
+threads = [threading.Thread(target=run) for _ in range(4)]
+[t.start() for t in threads]
+[t.join() for t in threads]
+print("runtimes", len(made))
+"""
+
+
+def test_threads_starting_cold_share_one_warp_runtime() -> None:
+    """Warp initialises itself lazily and without a lock: solvers built in threads of a fresh
+    process, none of which has touched Warp, must still make one runtime (two runtimes, each
+    with its own devices and streams, broke a threaded co-simulation on CUDA)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", COLD_START], capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "runtimes 1" in out.stdout, out.stdout
