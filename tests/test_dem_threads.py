@@ -142,3 +142,27 @@ def test_threads_starting_cold_share_one_warp_runtime() -> None:
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert "runtimes 1" in out.stdout, out.stdout
+
+
+def test_a_dropped_cuda_solver_is_freed_by_the_next_call(monkeypatch) -> None:
+    """The garbage collector may drop a CUDA solver in any thread, even one capturing a graph:
+    its device objects wait in ``_RELEASED`` until a solver call frees them under the lock,
+    its stream idle first (here a CPU solver posing as a CUDA one, the wait recorded)."""
+    import gc
+    import weakref
+
+    import gspknn.dem.solver as solver_module
+
+    waited = []
+    monkeypatch.setattr(solver_module.wp, "synchronize_stream", waited.append)
+    s = _solver("cpu", 3)
+    stream = object()
+    s.stream = stream
+    x = weakref.ref(s.x)
+    del s
+    gc.collect()
+    assert x() is not None and len(solver_module._RELEASED) == 1
+    _solver("cpu", 4).contact_counts()  # a solver call: frees what was handed over
+    assert waited == [stream] and not solver_module._RELEASED
+    gc.collect()
+    assert x() is None

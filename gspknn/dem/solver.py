@@ -130,25 +130,18 @@ class _CaptureGate:
 _CAPTURE_GATE = _CaptureGate()
 
 _RELEASED: list[dict[str, Any]] = []
-"""The device objects (arrays, stream, graphs) of solvers dropped while another thread held
-``_DEVICE_LOCK``: freed by the next solver call that takes the lock, so that Warp never frees
-device memory or destroys a stream beside another thread's launches."""
-
-
-def _free(dropped: list[dict[str, Any]]) -> None:
-    """Drop dropped solvers' device objects (under ``_DEVICE_LOCK``), their streams idle first."""
-    for held in dropped:
-        stream = held.get("stream")
-        if stream is not None:
-            with _CAPTURE_GATE.waiting():
-                wp.synchronize_stream(stream)
-        held.clear()
+"""The device objects (arrays, stream, graphs) of dropped CUDA solvers: freed by the next solver
+call, under ``_DEVICE_LOCK``, so that Warp never frees device memory or destroys a stream beside
+another thread's launches, nor inside a graph capture."""
 
 
 def _free_released() -> None:
-    """Free what dropped solvers handed over (``_RELEASED``); under ``_DEVICE_LOCK``."""
+    """Free what dropped solvers handed over (``_RELEASED``), each stream idle first; under
+    ``_DEVICE_LOCK``, outside any capture (so no wait is refused)."""
     while _RELEASED:
-        _free([_RELEASED.pop()])
+        held = _RELEASED.pop()
+        wp.synchronize_stream(held["stream"])
+        held.clear()
 
 
 def _on_stream(method: Callable) -> Callable:
@@ -946,29 +939,20 @@ class DemSolver:
     def _stream_scope(self) -> Iterator[None]:
         """This solver's stream as the device's current one, under ``_DEVICE_LOCK`` (on CPU
         the lock alone)."""
-        if self.stream is None:
-            with _DEVICE_LOCK:
-                yield
-            return
         with _DEVICE_LOCK:
             _free_released()
+            if self.stream is None:
+                yield
+                return
             with wp.ScopedStream(self.stream, sync_enter=False):
                 yield
 
     def __del__(self) -> None:
-        """Free the device objects under ``_DEVICE_LOCK`` now, or hand them to the next solver
-        call that takes it (``_RELEASED``)."""
-        if getattr(self, "stream", None) is None or _DEVICE_LOCK is None:  # CPU; shutdown
-            return
-        held = vars(self).copy()
-        vars(self).clear()
-        if _DEVICE_LOCK.acquire(blocking=False):
-            try:
-                _free([held])
-            finally:
-                _DEVICE_LOCK.release()
-        else:
-            _RELEASED.append(held)
+        """Hand the device objects to the next solver call, which frees them under
+        ``_DEVICE_LOCK`` (``_RELEASED``): the garbage collector may run in any thread, even in
+        one that is capturing a graph."""
+        if getattr(self, "stream", None) is not None and _RELEASED is not None:  # not CPU
+            _RELEASED.append(vars(self).copy())
 
     def _fetch(self, *arrays: wp.array) -> list[np.ndarray]:
         """Host copies of device arrays. On CUDA they are copied on this solver's stream into
