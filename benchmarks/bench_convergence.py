@@ -211,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
         "--threads",
         action="store_true",
         help="the --jobs runs as threads of this process (on CUDA each DEM solver has its own"
-        " stream, and the runs share the card; processes take turns on it)",
+        " stream, and the runs share the card; processes take turns on it; on CPU the threads'"
+        " DEM steps take turns, Warp's CPU kernels not being safe side by side)",
     )
     p.add_argument("--out", type=Path, default=None, help="CSV of the runs")
     p.add_argument("--progress", action="store_true", help="a line per simulated second of a run")
