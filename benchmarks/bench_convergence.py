@@ -20,9 +20,10 @@ shear campaign at the cost of the size effect ``bench_shear.py --similar`` measu
 The legs can run apart (on different machines, or a slice of the terrains per call: ``--legs``,
 ``--start``, ``--n``, ``--jobs`` processes at once, or threads with ``--threads``, which on
 CUDA run side by side on the card where processes take turns, ``--skip`` an earlier call's
-rows), each
-writing its rows to ``--out``; then ``--merge a.csv b.csv ...`` pairs the rows by terrain and
-prints the summary.
+rows), each writing its rows to ``--out``; then ``--merge a.csv b.csv ...`` pairs the rows by
+terrain and prints the summary. ``--queue FILE`` runs several calls' terrains in one pool: each
+line of FILE holds one call's terrain, calibration and leg arguments, over this call's options
+(with ``--threads`` on CUDA, every run of the queue shares the card from one process).
 
 Where the calibration's soils immobilise the vehicle at both fidelities, ``--micro`` runs a
 fixed micro-parameter set instead (the hifi leg's made similar to its grains) over
