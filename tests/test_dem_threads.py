@@ -166,3 +166,37 @@ def test_a_dropped_cuda_solver_is_freed_by_the_next_call(monkeypatch) -> None:
     assert waited == [stream] and not solver_module._RELEASED
     gc.collect()
     assert x() is None
+
+
+@pytest.mark.parametrize("first", ["waiting", "capturing"])
+def test_a_graph_capture_and_a_wait_on_a_stream_never_overlap(first: str) -> None:
+    """Warp refuses to wait on a stream while a capture is open on the device: the gate lets a
+    capture open only once the waits have ended, and a wait begin only once no capture is
+    open; waits overlap each other."""
+    import time
+
+    from gspknn.dem.solver import _CaptureGate
+
+    gate, log = _CaptureGate(), []
+    second = "capturing" if first == "waiting" else "waiting"
+
+    def hold(side: str, delay: float) -> None:
+        time.sleep(delay)
+        with getattr(gate, side)():
+            log.append(f"{side} in")
+            time.sleep(0.2)
+            log.append(f"{side} out")
+
+    threads = [threading.Thread(target=hold, args=a) for a in ((first, 0.0), (second, 0.05))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert log == [f"{first} in", f"{first} out", f"{second} in", f"{second} out"]
+    log.clear()
+    threads = [threading.Thread(target=hold, args=("waiting", 0.05 * k)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert log[:2] == ["waiting in", "waiting in"]

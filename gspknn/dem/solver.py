@@ -100,32 +100,25 @@ class _CaptureGate:
 
     def __init__(self) -> None:
         self._cond = threading.Condition()
-        self._waits = 0
-        self._captures = 0
+        self._open = {"waits": 0, "captures": 0}
 
     @contextlib.contextmanager
-    def waiting(self) -> Iterator[None]:
+    def _side(self, mine: str, other: str) -> Iterator[None]:
         with self._cond:
-            self._cond.wait_for(lambda: self._captures == 0)
-            self._waits += 1
+            self._cond.wait_for(lambda: self._open[other] == 0)
+            self._open[mine] += 1
         try:
             yield
         finally:
             with self._cond:
-                self._waits -= 1
+                self._open[mine] -= 1
                 self._cond.notify_all()
 
-    @contextlib.contextmanager
-    def capturing(self) -> Iterator[None]:
-        with self._cond:
-            self._cond.wait_for(lambda: self._waits == 0)
-            self._captures += 1
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._captures -= 1
-                self._cond.notify_all()
+    def waiting(self) -> contextlib.AbstractContextManager[None]:
+        return self._side("waits", "captures")
+
+    def capturing(self) -> contextlib.AbstractContextManager[None]:
+        return self._side("captures", "waits")
 
 
 _CAPTURE_GATE = _CaptureGate()
