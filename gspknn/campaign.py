@@ -12,14 +12,13 @@ from typing import Any
 # the mean of the 2180 Bekker-Wong jobs of the default campaign (`snakemake -j2` on the
 # project's 2-core CPU machine, 2026-12-18, code of 364e3f8: no SciPy or pandas in a job,
 # Snakemake's own scheduling beside; the median was 1.78 s); rigid: one job measured under load
-# before those imports went (2026-12-14, 67d5808; not remeasured); dem: the median of the six
-# default-fidelity runs (0.4 m beds, 13 936 grains, from the 3 m/s rolling start) on that
-# machine on 2026-12-24, 738-2339 s for 3.8-11 simulated s (steady or immobilised), one or two
-# at a time beside other jobs (docs/performance_history.md): 1570 s under the 2 s steady
-# window, times 1.25 for the DEM overlays' 4 s window, which ends a run 0.8-1.7 simulated s
-# later (on two CPU runs of that day 1860 -> 2250 s and 1320 -> 1790 s, replayed over their
-# trajectories; docs/cosimulation.md, "The steady test on grains").
-DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 1960.0}
+# before those imports went (2026-12-14, 67d5808; not remeasured); dem: the mean of the two
+# default-fidelity protocol runs under the DEM overlays' 4 s steady window on that machine
+# (0.4 m beds, 13 936 grains, the 80-set mu_r-fixed campaign's picks for soils 1 and 4 on level
+# ground, to their steady states: 2271 s for 6.3 simulated s beside the test suite, 2200 s
+# for 5.6 s; 2026-12-24, docs/performance_history.md). It replaces a projection of 1960 s
+# (the median of six runs under the 2 s window, 1570 s, times 1.25 for the longer window).
+DEFAULT_SECONDS_PER_RUN = {"rigid": 3.5, "bekker": 2.05, "dem": 2240.0}
 # Seconds per direct shear test (three pressures) when none has been timed, and the DEM step
 # (fraction of the critical step) they were measured at; a test's time is inversely
 # proportional to the step (the 80 sets at 1.0 took 0.51 of their time at 0.5, 2026-12-17).
