@@ -126,8 +126,8 @@ _CAPTURE_GATE = _CaptureGate()
 _RELEASED: list[dict[str, Any]] = []
 """The device objects (arrays, stream, graphs) of dropped CUDA solvers: freed by the next solver
 call, under ``_DEVICE_LOCK``, so that Warp never frees device memory or destroys a stream beside
-another thread's launches, nor inside a graph capture."""
-_RELEASED_AT_EXIT: list[Callable] = []  # the exit handler that frees what is left, once set
+another thread's launches, nor inside a graph capture. What is left is freed at exit."""
+atexit.register(_RELEASED.clear)
 
 
 def _free_released() -> None:
@@ -947,8 +947,6 @@ class DemSolver:
         ``_DEVICE_LOCK`` (``_RELEASED``): the garbage collector may run in any thread, even in
         one that is capturing a graph."""
         if getattr(self, "stream", None) is not None and _RELEASED is not None:  # not CPU
-            if not _RELEASED_AT_EXIT:  # before Warp's own exit handler (registered earlier)
-                _RELEASED_AT_EXIT.append(atexit.register(_RELEASED.clear))
             _RELEASED.append(vars(self).copy())
 
     def _fetch(self, *arrays: wp.array) -> list[np.ndarray]:
