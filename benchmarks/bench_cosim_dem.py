@@ -57,12 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.threads > 1:
         return _concurrent(args)
 
-    veh = HMMWVParams()
-    dem = DemTerrainSettings.from_dict({**args.dem, "device": args.device})
-    st = CosimSettings(dt=dem.exchange_dt, t_max=args.t_max, t_min=args.t_max + 1.0)
-    terr = DemTerrain(
-        WheelGeometry(veh.tire_radius, veh.tire_width), MICRO, args.slope, dem, dt=st.dt
-    )
+    veh, st, terr = _setup(args)
     prof = cProfile.Profile() if args.profile else None
     t0 = time.perf_counter()
     if prof is not None:
@@ -97,37 +92,29 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _concurrent(args: argparse.Namespace) -> int:
-    """``--threads N``: N co-simulations at once, one thread each (module docstring)."""
-    import threading
-
+def _setup(args: argparse.Namespace) -> tuple[HMMWVParams, CosimSettings, DemTerrain]:
+    """The vehicle, the protocol's settings (the launch to ``--t-max``) and a fresh terrain."""
     veh = HMMWVParams()
     dem = DemTerrainSettings.from_dict({**args.dem, "device": args.device})
     st = CosimSettings(dt=dem.exchange_dt, t_max=args.t_max, t_min=args.t_max + 1.0)
-    out: list[dict | None] = [None] * args.threads
-    errors: list[BaseException] = []
+    geometry = WheelGeometry(veh.tire_radius, veh.tire_width)
+    return veh, st, DemTerrain(geometry, MICRO, args.slope, dem, dt=st.dt)
 
-    def run(k: int) -> None:
-        try:
-            terr = DemTerrain(
-                WheelGeometry(veh.tire_radius, veh.tire_width), MICRO, args.slope, dem, dt=st.dt
-            )
-            t0 = time.perf_counter()
-            rec = simulate(args.slope, terr, veh, st, terrain_kind="dem")
-            t1 = time.perf_counter()
-            out[k] = {"rec": rec, "stats": terr.stats, "start": t0 + terr.stats.settle_wall_s}
-            out[k]["end"] = t1
-        except BaseException as err:  # reported after the join, so no thread hangs the rest
-            errors.append(err)
+
+def _concurrent(args: argparse.Namespace) -> int:
+    """``--threads N``: N co-simulations at once, one thread each (module docstring)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(k: int) -> dict:
+        veh, st, terr = _setup(args)
+        t0 = time.perf_counter()
+        rec = simulate(args.slope, terr, veh, st, terrain_kind="dem")
+        end = time.perf_counter()
+        return {"rec": rec, "stats": terr.stats, "start": t0 + terr.stats.settle_wall_s, "end": end}
 
     t0 = time.perf_counter()
-    threads = [threading.Thread(target=run, args=(k,)) for k in range(args.threads)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    if errors:
-        raise errors[0]
+    with ThreadPoolExecutor(args.threads) as pool:  # a run's error is raised once all ended
+        out = list(pool.map(run, range(args.threads)))
     print(f"{args.threads} co-simulations at once, one thread and CUDA stream each")
     for k, o in enumerate(out):
         rec, s = o["rec"], o["stats"]
