@@ -200,3 +200,51 @@ def test_a_graph_capture_and_a_wait_on_a_stream_never_overlap(first: str) -> Non
     for t in threads:
         t.join()
     assert log[:2] == ["waiting in", "waiting in"]
+
+
+def test_every_solver_call_touches_device_memory_on_its_stream(monkeypatch) -> None:
+    """A CUDA solver's work runs on its own stream, so a copy, read-back or launch issued on the
+    device's default stream instead would not be ordered with it (a read of stale values, a
+    write under a running kernel). Every call of the solver's interface must therefore touch
+    device memory inside ``_stream_scope``, which holds ``_DEVICE_LOCK`` (on CPU too): here
+    each Warp entry point the solver uses records whether the lock is held."""
+    import gspknn.dem.solver as solver_module
+
+    s = _solver("cpu", 3)
+    wheel = s.nb - 1
+    outside: list[str] = []
+
+    def watched(fn):
+        def call(*a, **k):
+            if not solver_module._DEVICE_LOCK._is_owned():
+                outside.append(fn.__qualname__)
+            return fn(*a, **k)
+
+        return call
+
+    for owner, name in [
+        (wp.array, "numpy"), (wp.array, "assign"), (wp.array, "zero_"), (wp.array, "fill_"),
+        (wp, "copy"), (wp, "clone"), (wp, "launch"), (wp.Launch, "launch"),
+        (wp.utils, "array_sum"),
+    ]:  # fmt: skip
+        monkeypatch.setattr(owner, name, watched(getattr(owner, name)))
+    calls = {
+        "set_body_dynamics": lambda: s.set_body_dynamics(wheel, mass=5.0, damping=1.0),
+        "set_body_load": lambda: s.set_body_load(wheel, -20.0, reset_velocity=True),
+        "set_body_velocity": lambda: s.set_body_velocity(wheel, (0.1, 0.0, 0.0), (0, 2.0, 0)),
+        "set_body_pose": lambda: s.set_body_pose(wheel, position=s.body_positions()[wheel]),
+        "set_body_states": lambda: _drive(s, exchanges=2),
+        "step": lambda: s.step(2),
+        "state reads": lambda: (s.positions(), s.velocities(), s.kinetic_energy()),
+        "body reads": lambda: (s.body_positions(), s.body_velocities(), s.body_forces()),
+        "set_velocities": lambda: s.set_velocities(np.zeros((s.n, 3))),
+        "relocate_particles": lambda: s.relocate_particles(s.positions(), [0]),
+        "contact_forces": lambda: (s.contact_forces(), s.contact_counts()),
+        "snapshot and restore": lambda: s.restore(s.snapshot()),
+        "set_micro": lambda: s.set_micro(MICRO),
+    }
+    for what, call in calls.items():
+        outside.clear()
+        call()
+        assert not outside, f"{what}: {outside} ran outside the solver's stream scope"
+    s.step(2)  # and the solver still steps after all of it

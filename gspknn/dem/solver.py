@@ -955,7 +955,8 @@ class DemSolver:
         launching meanwhile (``numpy()`` would copy on the CUDA default stream, which waits for
         every stream of the device)."""
         if self.stream is None:
-            return [a.numpy() for a in arrays]
+            with self._stream_scope():
+                return [a.numpy() for a in arrays]
         hosts = []
         with self._stream_scope():
             for a in arrays:
@@ -1386,6 +1387,7 @@ class DemSolver:
         host[idx] = value
         arr.assign(host)
 
+    @_on_stream
     def set_body_velocity(
         self,
         body: int | str,
@@ -1400,6 +1402,7 @@ class DemSolver:
         if angular_velocity is not None:
             self._set_row(self.body_omega, b, np.asarray(angular_velocity, np.float32))
 
+    @_on_stream
     def set_body_load(self, body: int | str, load: float, reset_velocity: bool = False) -> None:
         """Set the applied force (N) along a load-controlled body's axis."""
         b = self._body_index(body)
@@ -1407,6 +1410,7 @@ class DemSolver:
         if reset_velocity:
             self._set_row(self.body_v_axis, b, 0.0)
 
+    @_on_stream
     def set_body_dynamics(self, body: int | str, mass: float, damping: float = 0.0) -> None:
         """Make a body load-controlled along its axis (mass > 0, kg; dashpot N s/m) or purely
         prescribed (mass = 0)."""
@@ -1417,6 +1421,7 @@ class DemSolver:
         self._set_row(self.body_mass, b, float(mass))
         self._set_row(self.body_damping, b, float(damping))
 
+    @_on_stream
     def set_body_pose(
         self,
         body: int | str,
