@@ -41,7 +41,14 @@ def test_timeout_records_nan_not_a_number_made_up():
     assert rec.steps == round(5.0 / dt) and rec.sim_time == pytest.approx(5.0, abs=dt)
     tr = rec.trajectory
     cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y", "step"]
-    assert list(tr.columns) == [*cols, "t_shift"]
+    assert list(tr.columns) == [*cols, "t_shift", "spin_FL", "spin_FR", "spin_RL", "spin_RR"]
+    # on dry rigid ground the driven wheels roll at the vehicle's speed plus a little slip,
+    # all four alike (straight line, equal torques)
+    rim = tr[["spin_FL", "spin_FR", "spin_RL", "spin_RR"]].to_numpy() * HMMWVParams().tire_radius
+    late = tr["t"].to_numpy() > 2.0
+    v_late = tr["v"].to_numpy()[late, None]
+    assert (rim[late] > v_late).all() and (rim[late] < 1.1 * v_late).all()
+    assert np.ptp(rim[late], axis=1).max() < 0.01 * v_late.max()
     assert (np.diff(tr["step"]) == round(CosimSettings().trajectory_interval / dt)).all()
     shifts = tr["t_shift"].unique()  # the 1-2 and 2-3 shifts, their times as the steps' own
     assert shifts[0] == -math.inf and len(shifts) == 3 and tr["gear"].iloc[-1] == 3

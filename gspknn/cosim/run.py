@@ -54,6 +54,7 @@ from gspknn.cosim.terrains import (
     tyre_slip,
 )
 from gspknn.vehicle.hmmwv import (
+    CORNERS,
     G0,
     HMMWVParams,
     VehicleModel,
@@ -178,9 +179,12 @@ def _slope_fit(t: np.ndarray, v: np.ndarray) -> float:
 
 # a trajectory's columns: the state every ``trajectory_interval``, with the exchange step's
 # index and the time of the last gear shift or lock-up change (-inf before any), which let
-# ``replay_protocol`` rerun the steady test over it
+# ``replay_protocol`` rerun the steady test over it, then each wheel's spin (rad/s, forward
+# rolling positive; slip is the mean of the four wheels' own, so it hides one wheel spinning
+# while another grips, which the open differentials allow)
 TRAJECTORY_COLUMNS = ("t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y",
                       "step", "t_shift")  # fmt: skip
+SPIN_COLUMNS = tuple(f"spin_{c}" for c in CORNERS)
 
 
 def _v_max(status: str, v_final: float) -> float:
@@ -332,7 +336,7 @@ def simulate(
             if st.trajectory and step % traj_every == 0:
                 slip_now, sink_now = float(wrench.slip.mean()), float(wrench.sinkage.mean())
                 traj.append((t + dt, vx, slip_now, sink_now, pt.gear, pt.engine_rpm, throttle,
-                             float(q[0]), float(q[1]), step, t_last_shift))  # fmt: skip
+                             float(q[0]), float(q[1]), step, t_last_shift, *v[iv_w]))  # fmt: skip
             if step % check_every:
                 continue
             if not (
@@ -359,7 +363,7 @@ def simulate(
     v_max = _v_max(status, v_final)
     trajectory = None
     if st.trajectory:
-        cols = list(TRAJECTORY_COLUMNS)
+        cols = [*TRAJECTORY_COLUMNS, *SPIN_COLUMNS]
         import pandas as pd
 
         trajectory = pd.DataFrame(traj, columns=cols)
