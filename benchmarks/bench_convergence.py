@@ -19,11 +19,13 @@ shear campaign at the cost of the size effect ``bench_shear.py --similar`` measu
 
 The legs can run apart (on different machines, or a slice of the terrains per call: ``--legs``,
 ``--start``, ``--n``, ``--jobs`` processes at once, or threads with ``--threads``, which on
-CUDA run side by side on the card where processes take turns, ``--skip`` an earlier call's
-rows), each writing its rows to ``--out``; then ``--merge a.csv b.csv ...`` pairs the rows by
-terrain and prints the summary. ``--queue FILE`` runs several calls' terrains in one pool: each
+CUDA share the card from one process, though with no gain in throughput over runs one after
+another (measured on an H100, README), ``--skip`` an earlier call's rows), each writing its
+rows to ``--out``; then ``--merge a.csv b.csv ...`` pairs the rows by terrain and prints the
+summary. ``--queue FILE`` runs several calls' terrains in one pool: each
 line of FILE holds one call's terrain, calibration and leg arguments, over this call's options
-(with ``--threads`` on CUDA, every run of the queue shares the card from one process).
+(its JSON overrides merged over the call's; with ``--threads`` on CUDA, every run of the queue
+shares the card from one process).
 
 Where the calibration's soils immobilise the vehicle at both fidelities, ``--micro`` runs a
 fixed micro-parameter set instead (the hifi leg's made similar to its grains) over
@@ -244,8 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         default=None,
         help="a file of argument lines, each a call's terrains, calibration and legs over this"
-        " call's options: all their runs in the one pool of --jobs (with --threads, one process"
-        " sharing the card)",
+        " call's options (a line's --settings, --dem, --dem-hifi merged over the call's): all"
+        " their runs in the one pool of --jobs (with --threads, one process sharing the card)",
     )
     args = p.parse_args(argv)
 
@@ -256,11 +258,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.queue is None:
         tasks, source = _tasks(p, args)
-    else:  # each line over this call's options (argparse keeps what a namespace holds)
+    else:
         tasks, sources = [], []
         for line in args.queue.read_text().splitlines():
             if line.strip() and not line.lstrip().startswith("#"):
-                t, src = _tasks(p, p.parse_args(shlex.split(line), copy.copy(args)))
+                t, src = _tasks(p, _queue_line(p, args, line))
                 tasks += t
                 sources.append(src)
         source = "; ".join(sources)
@@ -291,6 +293,19 @@ def main(argv: list[str] | None = None) -> int:
                 pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
     print(summary(pd.DataFrame(rows), cfg["evaluation"]))
     return 0 if rows else 1
+
+
+def _queue_line(
+    p: argparse.ArgumentParser, args: argparse.Namespace, line: str
+) -> argparse.Namespace:
+    """A ``--queue`` line's options over the call's (argparse keeps what a namespace holds);
+    the JSON overrides (``--settings``, ``--dem``, ``--dem-hifi``) a line gives are merged over
+    the call's, key by key, not put in their place."""
+    ns = p.parse_args(shlex.split(line), copy.copy(args))
+    for key in ("settings", "dem", "dem_hifi"):
+        if getattr(ns, key) is not getattr(args, key):
+            setattr(ns, key, {**getattr(args, key), **getattr(ns, key)})
+    return ns
 
 
 def _tasks(p: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[tuple], str]:
