@@ -14,8 +14,9 @@ default: the vehicle continues its Bekker-Wong steady state, ``DemTerrainSetting
 ``--threads N`` runs N such co-simulations at once, each in a thread of this process with its
 own DEM solver on its own CUDA stream (``gspknn.dem.solver``: separate processes only take
 turns on a card), and prints each run's figures and the card's throughput in simulated
-seconds per wall second over the span in which all of them were stepping. (On CPU the threads'
-DEM steps take turns: Warp's CPU kernels are not safe side by side in one process.)
+seconds per wall second over the span in which all of them were stepping (on an H100, 0.91 of
+the run alone's with four threads, 0.65 with eight: no gain). (On CPU the threads' DEM steps
+take turns: Warp's CPU kernels are not safe side by side in one process.)
 
 ``--profile N`` runs the co-simulation under cProfile and prints its N most expensive functions
 by own time: on CUDA the kernels run asynchronously, so the host's share of an exchange step

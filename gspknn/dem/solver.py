@@ -14,8 +14,10 @@ captures them there too, into Warp's CPU graphs, which replay them bit for bit).
 capture warns and falls back to direct launches.
 
 Streams and threads. On CUDA every solver issues its work on a stream of its own, so that
-several solvers driven from threads of one process (several co-simulations sharing a card) run
-their kernels side by side; separate processes only take turns on a card. Warp's current stream
+several solvers driven from threads of one process (several co-simulations sharing a card) can
+run their kernels side by side; separate processes only take turns on a card. (On an H100 this
+bought no throughput: one co-simulation already keeps the card busy, and four in threads made
+0.91 of its simulated seconds per wall second together; README, performance.) Warp's current stream
 is one per device and process, so a solver sets it to its own under a process-wide lock for
 each of its calls (``_on_stream``) and waits for its results (``_fetch``, the guard's read-back
 at every ``check``) on its own stream with the lock released.
