@@ -146,7 +146,7 @@ class RunRecord:
     v_max: float  # m/s; 0 if immobilised, NaN if timeout/failed
     status: str  # ok | immobilised | timeout | failed
     reason: str
-    mean_slip: float  # over the steady (or last) window
+    mean_slip: float  # the four wheels' mean kinematic slip, over the steady (or last) window
     sinkage: float  # m, mean wheel sinkage over the window
     time_to_steady: float  # s, start of the steady window; NaN if none
     sim_time: float  # s
