@@ -86,11 +86,24 @@ def main(argv: list[str] | None = None) -> int:
         f" = {per_sim_s:.1f} wall s per simulated s;"
         f" {s.particles * s.dem_steps / stepping:.3e} particle-steps/s"
     )
+    print(_waits(terr, stepping))
     print(
         f"projected co-simulation: {build + 20.0 * per_sim_s:.0f} s from rest (20 simulated s),"
         f" {build + 4.0 * per_sim_s:.0f} s continuing a Bekker-Wong steady state (4 s)"
     )
     return 0
+
+
+def _waits(terr: DemTerrain, stepping: float) -> str:
+    """What the stepping's host spent waiting (``DemSolver.waits`` less the build's): for the
+    solver's stream is the device's work (CUDA; none on CPU, where the kernels run in the
+    calling thread), for the lock other threads' calls (or on CPU their kernels)."""
+    w, b = terr.solver.waits, terr.stats.extra.get("build_waits", {})
+    stream, lock = w["stream"] - b.get("stream", 0.0), w["lock"] - b.get("lock", 0.0)
+    return (
+        f"host waits while stepping: for the stream {stream:.1f} s ({100 * stream / stepping:.0f} %"
+        f" of it), for the lock {lock:.1f} s ({100 * lock / stepping:.0f} %)"
+    )
 
 
 def _setup(args: argparse.Namespace) -> tuple[HMMWVParams, CosimSettings, DemTerrain]:
@@ -111,7 +124,9 @@ def _concurrent(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         rec = simulate(args.slope, terr, veh, st, terrain_kind="dem")
         end = time.perf_counter()
-        return {"rec": rec, "stats": terr.stats, "start": t0 + terr.stats.settle_wall_s, "end": end}
+        start = t0 + terr.stats.settle_wall_s
+        return {"rec": rec, "stats": terr.stats, "start": start, "end": end,
+                "waits": _waits(terr, end - start)}  # fmt: skip
 
     t0 = time.perf_counter()
     with ThreadPoolExecutor(args.threads) as pool:  # a run's error is raised once all ended
@@ -126,6 +141,7 @@ def _concurrent(args: argparse.Namespace) -> int:
             f" {stepping / rec.sim_time:.1f} wall s per simulated s; {rec.status};"
             f" v at t_max {3.6 * rec.v_final:.2f} km/h, slip {rec.mean_slip:.3f}"
         )
+        print(f"    {o['waits']}")
     span = min(o["end"] for o in out) - max(o["start"] for o in out)
     if span > 0:
         # simulated time each run covered while all were stepping, from its own mean rate

@@ -248,3 +248,32 @@ def test_every_solver_call_touches_device_memory_on_its_stream(monkeypatch) -> N
         call()
         assert not outside, f"{what}: {outside} ran outside the solver's stream scope"
     s.step(2)  # and the solver still steps after all of it
+
+
+def test_a_solver_counts_what_it_waited_for() -> None:
+    """``DemSolver.waits``: CPU solvers stepping in two threads take turns at the lock, so
+    together they wait for it about as long as they step side by side (one runs its kernels
+    while the other waits); on CPU no call waits on a stream."""
+    import time
+
+    solvers = [_solver("cpu", seed) for seed in (3, 4)]
+    for s in solvers:
+        s.step(2)  # the launches recorded, the graphs (if any) built
+    before = [dict(s.waits) for s in solvers]
+    start = threading.Barrier(2)
+    spans: list[float] = [0.0, 0.0]
+
+    def run(k: int) -> None:
+        start.wait()
+        t0 = time.perf_counter()
+        solvers[k].step(300)
+        spans[k] = time.perf_counter() - t0
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    lock = sum(s.waits["lock"] - b["lock"] for s, b in zip(solvers, before, strict=True))
+    assert lock > 0.25 * min(spans), (lock, spans)
+    assert all(s.waits["stream"] == 0.0 for s in solvers)

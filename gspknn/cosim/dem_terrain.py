@@ -546,6 +546,7 @@ class DemTerrain:
         self.stats.particles = self.solver.n
         self.stats.dt_dem = dt_dem
         self.stats.settle_wall_s += time.perf_counter() - t0
+        self.stats.extra["build_waits"] = dict(self.solver.waits)  # the stepping's are the rest
 
     def _maintain(self, w: WheelKinematics) -> None:
         """Re-seed escaped grains (a scan every ``_SCAN_INTERVAL`` s of simulated time, or

@@ -43,6 +43,7 @@ import contextlib
 import functools
 import math
 import threading
+import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
@@ -802,6 +803,9 @@ class DemSolver:
             raise TypeError("micro must be a MicroParams")
         self.device = resolve_device(device)
         is_cuda = wp.get_device(self.device).is_cuda
+        # seconds this solver's calls spent waiting: for the lock (other threads' calls issuing
+        # their work, or on CPU running it) and for its stream (the device's work on it)
+        self.waits = {"lock": 0.0, "stream": 0.0}
         # CUDA: this solver's own stream (module docstring); the pinned read-back buffers
         with _DEVICE_LOCK:
             self.stream: wp.Stream | None = wp.Stream(self.device) if is_cuda else None
@@ -936,7 +940,9 @@ class DemSolver:
     def _stream_scope(self) -> Iterator[None]:
         """This solver's stream as the device's current one, under ``_DEVICE_LOCK`` (on CPU
         the lock alone)."""
+        t0 = time.perf_counter()
         with _DEVICE_LOCK:
+            self.waits["lock"] += time.perf_counter() - t0
             _free_released()
             if self.stream is None:
                 yield
@@ -968,8 +974,10 @@ class DemSolver:
                     entry = self._pinned[id(a)] = (a, host)
                 wp.copy(entry[1], a, stream=self.stream)
                 hosts.append(entry[1])
+        t0 = time.perf_counter()
         with _CAPTURE_GATE.waiting():
             wp.synchronize_stream(self.stream)
+        self.waits["stream"] += time.perf_counter() - t0
         return [h.numpy().copy() for h in hosts]
 
     def _slots(self, cap: int, n: int, dtype: Any, value: Any = 0) -> wp.array:
