@@ -492,7 +492,10 @@ def run_cosim(args: argparse.Namespace) -> None:
     if args.trajectory is not None and trajectory is not None:
         write_parquet(trajectory, args.trajectory)
     if args.plot is not None and trajectory is not None:
-        save_figure(plot_trajectory(trajectory, row), args.plot, dpi=110)
+        from gspknn.vehicle import HMMWVParams
+
+        radius = HMMWVParams.from_dict(params.get("vehicle", {})).tire_radius
+        save_figure(plot_trajectory(trajectory, row, tire_radius=radius), args.plot, dpi=110)
     width = max(map(len, row))
     print("\n".join(f"{k:<{width}}  {v}" for k, v in row.items()))
 

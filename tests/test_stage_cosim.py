@@ -164,3 +164,25 @@ def test_collect_rejects_missing_and_duplicate_records() -> None:
         collect_dataset(
             m, [_run(m.terrain_id[0], "ok", 1.0)] * 2 + [_run(m.terrain_id[1], "ok", 1.0)]
         )
+
+
+def test_trajectory_plot_shows_each_axles_rim_speed() -> None:
+    """With the tyre radius, the front and rear axles' rim speeds (spin x radius, km/h) are
+    drawn beside the vehicle's speed: a spinning front axle and a stalled rear one part."""
+    from gspknn.cosim.stage import plot_trajectory
+
+    t = np.linspace(0.02, 4.0, 200)
+    traj = pd.DataFrame(
+        {"t": t, "v": 2.0 - 0.4 * t, "slip": 0.5, "sinkage": 0.1,
+         "spin_FL": 10.0 + 5 * t, "spin_FR": 10.0 + 5 * t, "spin_RL": 8.0 - 2 * t,
+         "spin_RR": 8.0 - 2 * t}
+    )  # fmt: skip
+    record = {"status": "immobilised", "v_kmh": 0.0, "terrain": "dem", "c_kpa": 6.8,
+              "phi_deg": 33.9, "slope_deg": 3.0, "time_to_steady": float("nan")}  # fmt: skip
+    lines = {ln.get_label(): ln for ln in plot_trajectory(traj, record, 0.5).axes[0].get_lines()}
+    assert set(lines) == {"vehicle", "front rims", "rear rims", "v_max"}
+    np.testing.assert_allclose(lines["front rims"].get_ydata(), 3.6 * 0.5 * (10.0 + 5 * t))
+    np.testing.assert_allclose(lines["rear rims"].get_ydata(), 3.6 * 0.5 * (8.0 - 2 * t))
+    np.testing.assert_allclose(lines["vehicle"].get_ydata(), 3.6 * (2.0 - 0.4 * t))
+    bare = plot_trajectory(traj, record).axes[0].get_lines()  # no radius, no rims
+    assert [ln.get_label() for ln in bare] == ["vehicle", "v_max"]

@@ -118,16 +118,26 @@ def collect_dataset(manifest: pd.DataFrame, runs: list[pd.DataFrame]) -> pd.Data
     return out.sort_values("rank").reset_index(drop=True)
 
 
-def plot_trajectory(traj: pd.DataFrame, record: dict[str, Any]) -> Any:
-    """Speed, slip and sinkage against time, with the steady window and v_max marked."""
+def plot_trajectory(
+    traj: pd.DataFrame, record: dict[str, Any], tire_radius: float | None = None
+) -> Any:
+    """Speed, slip and sinkage against time, with the steady window and v_max marked; with
+    ``tire_radius`` (m) and the trajectory's wheel spins, the front and rear axles' rim speeds
+    beside the vehicle's speed (one axle spinning while the other stalls shows there)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8, 6.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
     t = traj["t"]
-    axes[0].plot(t, traj["v"] * MS_TO_KMH, lw=1.2)
+    axes[0].plot(t, traj["v"] * MS_TO_KMH, lw=1.2, label="vehicle")
+    spins = {"front": ("spin_FL", "spin_FR"), "rear": ("spin_RL", "spin_RR")}
+    if tire_radius is not None and all(c in traj for pair in spins.values() for c in pair):
+        for axle, cols in spins.items():
+            rim = traj[list(cols)].mean(axis=1) * tire_radius * MS_TO_KMH
+            axes[0].plot(t, rim, lw=0.8, ls=":", label=f"{axle} rims")
     if record["status"] in USABLE:
         axes[0].axhline(record["v_kmh"], color="k", ls="--", lw=0.8, label="v_max")
+    if len(axes[0].get_lines()) > 1:
         axes[0].legend(loc="lower right")
     if math.isfinite(record.get("time_to_steady", float("nan"))):
         for ax in axes:
