@@ -962,11 +962,10 @@ class DemSolver:
         pinned buffers, and the wait for them holds no lock: other solvers' threads go on
         launching meanwhile (``numpy()`` would copy on the CUDA default stream, which waits for
         every stream of the device)."""
-        if self.stream is None:
-            with self._stream_scope():
-                return [a.numpy() for a in arrays]
         hosts = []
         with self._stream_scope():
+            if self.stream is None:  # CPU: the arrays are host memory already
+                return [a.numpy() for a in arrays]
             for a in arrays:
                 entry = self._pinned.get(id(a))
                 if entry is None or entry[0] is not a:
