@@ -126,13 +126,14 @@ def plot_trajectory(
     beside the vehicle's speed (one axle spinning while the other stalls shows there)."""
     from matplotlib.figure import Figure
 
+    from gspknn.cosim.run import SPIN_COLUMNS  # FL, FR, RL, RR
+
     fig = Figure(figsize=(8, 6.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
     t = traj["t"]
     axes[0].plot(t, traj["v"] * MS_TO_KMH, lw=1.2, label="vehicle")
-    spins = {"front": ("spin_FL", "spin_FR"), "rear": ("spin_RL", "spin_RR")}
-    if tire_radius is not None and all(c in traj for pair in spins.values() for c in pair):
-        for axle, cols in spins.items():
+    if tire_radius is not None and all(c in traj for c in SPIN_COLUMNS):
+        for axle, cols in (("front", SPIN_COLUMNS[:2]), ("rear", SPIN_COLUMNS[2:])):
             rim = traj[list(cols)].mean(axis=1) * tire_radius * MS_TO_KMH
             axes[0].plot(t, rim, lw=0.8, ls=":", label=f"{axle} rims")
     if record["status"] in USABLE:
