@@ -116,6 +116,7 @@ def _run(task: tuple) -> dict:
     out = {**terrain, "leg": leg, **{k: rec.get(k) for k in KEEP}}
     out["wall_s"] = time.perf_counter() - t0
     out["device"] = rec.get("device")
+    out["vehicle"] = json.dumps(params.get("vehicle", {}), sort_keys=True)  # its overrides
     return out
 
 
@@ -208,6 +209,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dem", type=json.loads, default={}, help="default cosim.dem overrides")
     p.add_argument("--dem-hifi", type=json.loads, default={"radius": 0.015})
     p.add_argument("--settings", type=json.loads, default={}, help="cosim.settings overrides")
+    p.add_argument(
+        "--vehicle",
+        type=json.loads,
+        default={},
+        help="cosim.vehicle overrides (JSON, its powertrain section merged key by key), e.g."
+        ' \'{"powertrain": {"centre_lock_torque": 100}}\' for Chrono\'s centre clutch locked',
+    )
     p.add_argument("--device", default="auto")
     p.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
     p.add_argument(
@@ -246,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         default=None,
         help="a file of argument lines, each a call's terrains, calibration and legs over this"
-        " call's options (a line's --settings, --dem, --dem-hifi merged over the call's): all"
+        " call's options (a line's --settings, --dem, --dem-hifi, --vehicle merged over the"
+        " call's): all"
         " their runs in the one pool of --jobs (with --threads, one process sharing the card)",
     )
     args = p.parse_args(argv)
@@ -299,13 +308,22 @@ def _queue_line(
     p: argparse.ArgumentParser, args: argparse.Namespace, line: str
 ) -> argparse.Namespace:
     """A ``--queue`` line's options over the call's (argparse keeps what a namespace holds);
-    the JSON overrides (``--settings``, ``--dem``, ``--dem-hifi``) a line gives are merged over
-    the call's, key by key, not put in their place."""
+    the JSON overrides (``--settings``, ``--dem``, ``--dem-hifi``, ``--vehicle``) a line gives
+    are merged over the call's, key by key, not put in their place."""
     ns = p.parse_args(shlex.split(line), copy.copy(args))
-    for key in ("settings", "dem", "dem_hifi"):
+    for key in ("settings", "dem", "dem_hifi", "vehicle"):
         if getattr(ns, key) is not getattr(args, key):
             setattr(ns, key, {**getattr(args, key), **getattr(ns, key)})
     return ns
+
+
+def _merged_vehicle(base: dict, over: dict) -> dict:
+    """Vehicle overrides ``over`` on the config's ``base``, their ``powertrain`` sections
+    merged key by key."""
+    out = {**base, **over}
+    if "powertrain" in base and "powertrain" in over:
+        out["powertrain"] = {**base["powertrain"], **over["powertrain"]}
+    return out
 
 
 def _tasks(p: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[tuple], str]:
@@ -318,7 +336,8 @@ def _tasks(p: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[t
         settings["trajectory_interval"] = sample  # the replay's samples are the test's
     if args.full_length:
         settings["t_min"] = settings.get("t_max", CosimSettings().t_max)
-    base = {**cosim, "terrain": "dem", "settings": settings}
+    vehicle = _merged_vehicle(cosim.get("vehicle", {}), args.vehicle)
+    base = {**cosim, "terrain": "dem", "settings": settings, "vehicle": vehicle}
     default_dem = {**args.dem, "device": args.device}
     hifi_dem = {**args.dem_hifi, "device": args.device}
     if args.micro is not None:

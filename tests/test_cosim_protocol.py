@@ -41,7 +41,9 @@ def test_timeout_records_nan_not_a_number_made_up():
     assert rec.steps == round(5.0 / dt) and rec.sim_time == pytest.approx(5.0, abs=dt)
     tr = rec.trajectory
     cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y", "step"]
-    assert list(tr.columns) == [*cols, "t_shift", "spin_FL", "spin_FR", "spin_RL", "spin_RR"]
+    spins = ["spin_FL", "spin_FR", "spin_RL", "spin_RR"]
+    assert list(tr.columns) == [*cols, "t_shift", *spins, "centre_clutch"]
+    assert (tr["centre_clutch"] == 0.0).all()  # open centre differential by default
     # on dry rigid ground the driven wheels roll at the vehicle's speed plus a little slip,
     # all four alike (straight line, equal torques)
     rim = tr[["spin_FL", "spin_FR", "spin_RL", "spin_RR"]].to_numpy() * HMMWVParams().tire_radius

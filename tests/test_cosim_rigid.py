@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from gspknn.cosim import rigid_gradeability, rigid_steady_state, simulate_vmax
@@ -79,3 +80,40 @@ def test_gradeability_against_published_60_percent(runs):
     assert "speed -> 0" in above.reason or "slip -> 1" in above.reason
     with pytest.raises(TractionLimitError):
         rigid_steady_state(limit + 2.0)
+
+
+def _split_mu_run(lock: float | None, slope: float, t_max: float, uniform: bool = False):
+    """The vehicle up ``slope`` with its front wheels on ice (mu 0.1) and its rear on dry
+    ground (mu 0.9), or on dry ground throughout (``uniform``)."""
+    from gspknn.cosim.run import CosimSettings, simulate
+    from gspknn.cosim.terrains import RigidParams, RigidTerrain, WheelGeometry
+    from gspknn.vehicle import PowertrainParams
+
+    p = HMMWVParams(powertrain=PowertrainParams(centre_lock_torque=lock))
+    mu = 0.9 if uniform else np.array([0.1, 0.1, 0.9, 0.9])
+    terrain = RigidTerrain(WheelGeometry(p.tire_radius, p.tire_width), RigidParams(friction=mu))
+    return simulate(slope, terrain, p, CosimSettings(t_max=t_max, trajectory=True)).trajectory
+
+
+def test_centre_lock_carries_the_gripping_axle_where_the_open_one_spins():
+    """Split friction up an 8 deg grade. Open (Chrono's default), both axles get the torque the
+    front wheels on ice can react, mu N_f r: the front axle spins up while the vehicle crawls.
+    Locked, the rear axle takes the rest and both turn at one speed; Chrono's 100 N m clutch
+    slips at its limit and lands in between. On even grip the lock changes nothing."""
+    at = {}
+    for lock in (None, 100.0, math.inf):
+        tr = _split_mu_run(lock, 8.0, 6.0)
+        late = tr["t"] > 3.0
+        at[lock] = tr.iloc[-1]
+        front, rear = tr.loc[late, "spin_FL"], tr.loc[late, "spin_RL"]
+        if lock is None:
+            assert (front > 3.0 * rear).all() and (tr["centre_clutch"] == 0.0).all()
+        elif lock == 100.0:
+            assert (front > rear).all() and (tr.loc[late, "centre_clutch"] == -100.0).all()
+        else:
+            assert np.allclose(front, rear, rtol=1e-9)
+            assert (tr.loc[late, "centre_clutch"] < -100.0).all()  # more than Chrono's limit
+    v = {k: r["v"] for k, r in at.items()}
+    assert v[None] < 2.5 and v[100.0] > 1.5 * v[None] and v[math.inf] > 1.5 * v[100.0]
+    even = [_split_mu_run(lock, 0.0, 4.0, uniform=True)["v"].iloc[-1] for lock in (None, math.inf)]
+    assert even[1] == pytest.approx(even[0], rel=1e-3)

@@ -10,8 +10,10 @@ from gspknn.vehicle import (
     G0,
     HMMWVParams,
     build_model,
+    centre_coupling,
     initial_configuration,
     step_dynamics,
+    step_dynamics_clutched,
     suspension_forces,
     wheel_states,
     zero_forces,
@@ -158,3 +160,48 @@ def test_params_from_dict_overrides_and_rejects_unknown():
     assert p.powertrain.bevel_ratio == 0.2
     with pytest.raises(TypeError):
         HMMWVParams.from_dict({"chasis_mass": 1.0})
+
+
+def test_centre_clutch_locks_the_propshafts_and_conserves_spin_momentum(vm):
+    """In flight (no contact), the front wheels spun and the rear at rest: the centre clutch is
+    an internal torque, so it leaves the total angular momentum and the chassis untouched and
+    brings the propshafts to one speed. Locked rigidly it does so in one step, at the wheels'
+    mean speed (equal wheel inertias); with a torque limit L it slips first, closing their
+    relative speed by dt L m per step (m: the mobility) until it sticks."""
+    b = vm.params.powertrain.bevel_ratio
+    c = centre_coupling(vm)
+    assert np.allclose(c[vm.iv_wheel], [2.5, 2.5, -2.5, -2.5]) and c @ c == pytest.approx(25.0)
+    data = vm.model.createData()
+    fext = zero_forces(vm.model)
+    q = initial_configuration(vm, np.full(4, 1.0))
+    v0 = np.zeros(vm.model.nv)
+    v0[vm.iv_wheel] = [10.0, 10.0, 0.0, 0.0]  # rad/s
+    tau, dt = np.zeros(vm.model.nv), 1e-3
+
+    def momentum(q, v):
+        return pin.computeCentroidalMomentum(vm.model, data, q, v).angular.copy()
+
+    h0 = momentum(q, v0)
+    q1, v1, _, t_c = step_dynamics_clutched(vm, data, q, v0, tau, fext, dt, c, np.inf)
+    assert c @ v1 == pytest.approx(0.0, abs=1e-9)  # propshafts at one speed after one step
+    assert np.allclose(v1[vm.iv_wheel], 5.0, rtol=1e-6)
+    assert t_c < 0.0  # braking the faster front propshaft
+    assert np.allclose(v1[3:6], 0.0, atol=1e-9)  # chassis not turned
+    assert np.allclose(momentum(q1, v1), h0, atol=1e-6 * np.abs(h0).max())
+    # a finite limit: linear closing at the limit, then sticking
+    lim, s0 = 1000.0, c @ v0  # N m; rad/s (front propshaft 50 rad/s faster)
+    qk, vk, rel = q.copy(), v0.copy(), [s0]
+    a0 = pin.aba(vm.model, data, q, v0, tau, fext).copy()
+    mob = c @ (pin.aba(vm.model, data, q, v0, tau + c, fext) - a0)
+    assert mob == pytest.approx(c @ c / vm.params.wheel_inertia[1], rel=1e-6)  # 25 / J_spin
+    for _ in range(40):
+        qk, vk, _, t_c = step_dynamics_clutched(vm, data, qk, vk, tau, fext, dt, c, lim)
+        assert abs(t_c) <= lim
+        rel.append(c @ vk)
+    rel = np.array(rel)
+    n_slip = int(s0 // (dt * lim * mob))  # steps at the limit
+    assert 3 < n_slip < 30
+    assert np.allclose(np.diff(rel[: n_slip + 1]), -dt * lim * mob, rtol=1e-3)
+    assert np.allclose(rel[n_slip + 1 :], 0.0, atol=1e-9)
+    assert np.allclose(momentum(qk, vk), h0, atol=1e-6 * np.abs(h0).max())
+    assert b == 0.2  # the coupling's 2.5 = 1 / (2 b)

@@ -3,6 +3,7 @@ schedule, driveline, drag, throttle."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -15,6 +16,7 @@ from gspknn.vehicle import (
     PowertrainParams,
     ThrottleController,
     aero_drag,
+    centre_clutch_torque,
     converter_torques,
     engine_torque,
     next_gear,
@@ -277,3 +279,38 @@ def test_traction_control_eases_off_above_the_slip_limit():
     for bad in (0.0, 1.0, -0.1):
         with pytest.raises(ValueError, match="slip_limit"):
             TractionControl(bad)
+
+
+def test_centre_clutch_sticks_within_its_limit_and_slips_beyond():
+    """The velocity-level Coulomb clutch: within the limit it ends the step with the propshafts
+    at one speed; beyond it, it transmits the limit against the relative motion, so it never
+    reverses the relative speed and its power T s is never positive."""
+    dt, m = 1e-3, 0.02  # s; rad/s^2 per N m
+    # sticking: s' = s + dt (s_dot + m T) = 0
+    t = centre_clutch_torque(0.05, 3.0, m, 1e4, dt)
+    assert 0.05 + dt * (3.0 + m * t) == pytest.approx(0.0, abs=1e-12)
+    assert t == pytest.approx(-(0.05 / dt + 3.0) / m)
+    # slipping: the front propshaft faster by far, the limit acts on it backwards
+    assert centre_clutch_torque(50.0, 0.0, m, 100.0, dt) == -100.0
+    assert centre_clutch_torque(-50.0, 0.0, m, 100.0, dt) == 100.0
+    assert centre_clutch_torque(50.0, 0.0, m, 0.0, dt) == 0.0  # open
+    rng = np.random.default_rng(3)
+    for s, s_dot, lim in zip(rng.normal(0, 5, 500), rng.normal(0, 500, 500),
+                             rng.exponential(200, 500), strict=True):  # fmt: skip
+        t = centre_clutch_torque(s, s_dot, m, lim, dt)
+        free = s + dt * s_dot
+        after = s + dt * (s_dot + m * t)
+        assert abs(t) <= lim
+        assert after * free >= 0.0 and abs(after) <= abs(free) + 1e-12  # never reversed
+        assert t * after <= 1e-12  # power against the (end-of-step) relative motion
+    assert centre_clutch_torque(1.0, 0.0, m, math.inf, dt) == pytest.approx(-1.0 / (dt * m))
+    with pytest.raises(ValueError, match="mobility"):
+        centre_clutch_torque(1.0, 0.0, 0.0, 100.0, dt)
+
+
+def test_centre_lock_torque_is_validated():
+    assert PowertrainParams.from_dict({"centre_lock_torque": 100}).centre_lock_torque == 100
+    assert PowertrainParams(centre_lock_torque=math.inf).centre_lock_torque == math.inf
+    for bad in (-1.0, "locked"):
+        with pytest.raises(ValueError, match="centre_lock_torque"):
+            PowertrainParams.from_dict({"centre_lock_torque": bad})

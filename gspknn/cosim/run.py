@@ -59,8 +59,10 @@ from gspknn.vehicle.hmmwv import (
     HMMWVParams,
     VehicleModel,
     build_model,
+    centre_coupling,
     initial_configuration,
     step_dynamics,
+    step_dynamics_clutched,
     suspension_forces,
     wheel_states,
     zero_forces,
@@ -185,6 +187,8 @@ def _slope_fit(t: np.ndarray, v: np.ndarray) -> float:
 TRAJECTORY_COLUMNS = ("t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y",
                       "step", "t_shift")  # fmt: skip
 SPIN_COLUMNS = tuple(f"spin_{c}" for c in CORNERS)
+# and the centre differential's clutch torque on the front propshaft (N m; 0 when open)
+DRIVELINE_COLUMNS = ("centre_clutch",)
 
 
 def _v_max(status: str, v_final: float) -> float:
@@ -267,6 +271,9 @@ def simulate(
     iq_s, iv_s, iv_w = vm.iq_susp, vm.iv_susp, vm.iv_wheel
     chassis = vm.chassis
     drag_k = 0.5 * p.air_density * p.drag_coefficient * p.frontal_area
+    lock = p.powertrain.centre_lock_torque
+    coupling = centre_coupling(vm) if lock is not None else None
+    t_clutch = 0.0
     dt = st.dt
     every = max(1, round(st.sample_interval / dt))
     check_every = max(1, round(st.check_interval / dt))
@@ -317,7 +324,12 @@ def simulate(
             local = np.matmul(wrench_w, rot).reshape(-1, 6)  # rows (R_i^T F_i, R_i^T M_i)
             for k, j in enumerate(wheels):
                 fext[j] = pin.Force(local[k])
-            q, v, _ = step_dynamics(vm, data, q, v, tau, fext, dt)
+            if coupling is None:
+                q, v, _ = step_dynamics(vm, data, q, v, tau, fext, dt)
+            else:
+                q, v, _, t_clutch = step_dynamics_clutched(
+                    vm, data, q, v, tau, fext, dt, coupling, lock
+                )
             try:
                 terrain.step(dt)
             except RolledBack as exc:
@@ -336,7 +348,8 @@ def simulate(
             if st.trajectory and step % traj_every == 0:
                 slip_now, sink_now = float(wrench.slip.mean()), float(wrench.sinkage.mean())
                 traj.append((t + dt, vx, slip_now, sink_now, pt.gear, pt.engine_rpm, throttle,
-                             float(q[0]), float(q[1]), step, t_last_shift, *v[iv_w]))  # fmt: skip
+                             float(q[0]), float(q[1]), step, t_last_shift, *v[iv_w],
+                             t_clutch))  # fmt: skip
             if step % check_every:
                 continue
             if not (
@@ -363,7 +376,7 @@ def simulate(
     v_max = _v_max(status, v_final)
     trajectory = None
     if st.trajectory:
-        cols = [*TRAJECTORY_COLUMNS, *SPIN_COLUMNS]
+        cols = [*TRAJECTORY_COLUMNS, *SPIN_COLUMNS, *DRIVELINE_COLUMNS]
         import pandas as pd
 
         trajectory = pd.DataFrame(traj, columns=cols)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from gspknn.vehicle.powertrain import PowertrainParams, _tuplify
+from gspknn.vehicle.powertrain import PowertrainParams, _tuplify, centre_clutch_torque
 
 G0 = 9.81  # m/s^2
 
@@ -270,6 +270,47 @@ def step_dynamics(
     a = pin.aba(vm.model, data, q, v, tau, fext)
     v_new = v + dt * a
     return pin.integrate(vm.model, q, v_new * dt), v_new, a
+
+
+def centre_coupling(vm: VehicleModel) -> np.ndarray:
+    """The centre clutch's direction in the generalised coordinates, (nv,): c = (1, 1, -1, -1)
+    / (2 b) on the wheel spins (FL, FR, RL, RR), 0 elsewhere (b: the bevel ratio, wheel speed /
+    propshaft speed). c . v is the propshafts' relative speed w_f - w_r, each propshaft turning
+    at its axle's mean wheel speed / b, and a clutch torque T on the front propshaft (-T on the
+    rear) is the generalised force T c: each front wheel gains T / (2 b), each rear one loses it.
+    """
+    c = np.zeros(vm.model.nv)
+    c[vm.iv_wheel] = np.array([1.0, 1.0, -1.0, -1.0]) / (2.0 * vm.params.powertrain.bevel_ratio)
+    return c
+
+
+def step_dynamics_clutched(
+    vm: VehicleModel,
+    data: pin.Data,
+    q: np.ndarray,
+    v: np.ndarray,
+    tau: np.ndarray,
+    fext: pin.StdVec_Force,
+    dt: float,
+    coupling: np.ndarray,
+    limit: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``step_dynamics`` with the centre differential's locking clutch (torque ``limit`` at the
+    propshafts, N m; ``coupling`` from ``centre_coupling``).
+
+    The accelerations are linear in the clutch torque T: a = a_0 + T M^-1 c, with a_0 from ABA
+    without it and M^-1 c from a second ABA call with the unit torque added (the difference of
+    the two, exact for the linear map). T is ``centre_clutch_torque`` of the relative speed
+    c . v, relative acceleration c . a_0 and mobility c . M^-1 c (> 0: M is positive definite).
+    Returns (q', v', a, T)."""
+    a0 = pin.aba(vm.model, data, q, v, tau, fext).copy()
+    da = pin.aba(vm.model, data, q, v, tau + coupling, fext) - a0
+    t_c = centre_clutch_torque(
+        float(coupling @ v), float(coupling @ a0), float(coupling @ da), limit, dt
+    )
+    a = a0 + t_c * da
+    v_new = v + dt * a
+    return pin.integrate(vm.model, q, v_new * dt), v_new, a, t_c
 
 
 def zero_forces(model: pin.Model) -> pin.StdVec_Force:

@@ -34,7 +34,21 @@ the converter's full-throttle output torque exceeds the engine's own (``lockup_r
 Locking in the top gear only means a locked gear never meets an upshift.
 
 The driveline shaft inertias are reflected to the wheels (``reflected_inertia``), exact when the
-four wheels turn at one speed; Chrono's 100 N m differential locking limit is neglected.
+four wheels turn at one speed.
+
+Centre differential lock (``centre_lock_torque``). Chrono's ChShaftsDriveline4WD joins the front
+and rear propshafts by a locking clutch (ChShaftsClutch) whose torque limit is 100 N m for the
+HMMWV (HMMWV_Driveline4WD.cpp) and whose modulation is 0 (open) unless the differential is
+locked. The vehicle's own transfer case (New Process 218) locks its centre differential in its
+"H/L" and "L" ranges, which the Army's HMMWV course material names for mud, sand, snow and
+off-road driving (armyordnance.tpub.com, OD1615/OD1616). ``None`` (the default) is the open
+differential: front and rear axles get equal torque, so one spinning axle sets the torque of
+both. A number is the clutch engaged with that torque limit at the propshafts (100: Chrono's
+clutch locked; ``inf``: a rigid lock). The clutch torque T_c on the front propshaft (-T_c on the
+rear) adds T_c / (2 b) to each front wheel and takes it from each rear one, the driveshaft
+torque still splitting equally through the planetary; it is solved once per step
+(``centre_clutch_torque``). The axle differentials stay open (the HMMWV's are torque-biasing
+Torsen units; a straight run on the mirrored terrain turns both wheels of an axle alike).
 """
 
 from __future__ import annotations
@@ -93,6 +107,16 @@ class PowertrainParams:
     shift_strategy: str = "traction"
     downshift_hysteresis: float = 0.2  # downshift at (1 - h) x the upshift speed (assumed)
     lockup_ratio: float | None = 0.9  # top-gear lock-up at this speed ratio (assumed); None: off
+    # centre differential lock (module docstring): None open (Chrono's default); else the locking
+    # clutch's torque limit at the propshafts, N m (Chrono's HMMWV: 100; inf: rigid lock)
+    centre_lock_torque: float | None = None
+
+    def __post_init__(self) -> None:
+        t = self.centre_lock_torque
+        if t is not None and not (isinstance(t, int | float) and t >= 0.0):
+            raise ValueError(
+                f"powertrain.centre_lock_torque must be null or a torque >= 0 N m, got {t!r}"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PowertrainParams:
@@ -385,6 +409,29 @@ class Powertrain:
         t_e = engine_torque(self.omega_e, throttle, p)
         self.omega_e += dt * (t_e - t_in) / p.engine_inertia
         return np.full(len(wheel_speeds), t_w)
+
+
+def centre_clutch_torque(
+    rel_speed: float, rel_accel: float, mobility: float, limit: float, dt: float
+) -> float:
+    """Torque of the centre differential's locking clutch on the front propshaft, N m (the rear
+    propshaft takes -T): a Coulomb clutch solved at the velocity level over one step, as
+    Chrono's ChShaftsClutch is (a speed constraint between the shafts whose reaction is bounded
+    by the torque limit).
+
+    s = w_f - w_r is the propshafts' relative speed (rad/s), s_dot the relative acceleration
+    the step would have without the clutch, and m = d(s_dot)/dT > 0 the mobility, the relative
+    acceleration per newton metre of clutch torque. The clutch sticks if the torque that ends
+    the step with s = 0, T* = -(s / dt + s_dot) / m, lies within the limit; otherwise it slips
+    and transmits the limit against the relative motion: T = clip(T*, -limit, limit). So the
+    clutch never reverses the relative speed, and its power T s is never positive.
+    """
+    if not mobility > 0.0:
+        raise ValueError(f"the clutch's mobility must be > 0, got {mobility}")
+    if limit <= 0.0:
+        return 0.0
+    t_stick = -(rel_speed / dt + rel_accel) / mobility
+    return float(min(limit, max(-limit, t_stick)))
 
 
 def aero_drag(v: float, rho: float, cd: float, area: float) -> float:
