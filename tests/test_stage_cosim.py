@@ -73,11 +73,15 @@ def test_cli_refuses_a_mismatched_terrain_id(tmp_path, capsys) -> None:
     assert not (tmp_path / "r.parquet").exists()
 
 
+LOCK_BAD = {"powertrain": {"centre_lock_torque": -5}}
+
+
 @pytest.mark.parametrize(
     "c, phi, slope, params, match",
     [
         (7.6, 32.8, 5.0, {"terrain": "rigid", "settings": {"dtt": 1}}, "unknown cosim settings"),
         (7.6, 32.8, 5.0, {"terrain": "rigid", "vehicle": {"mass": 1}}, "unknown vehicle"),
+        (7.6, 32.8, 5.0, {"terrain": "rigid", "vehicle": LOCK_BAD}, "centre_lock_torque"),
         (7.6, 32.8, 5.0, {"terrain": "rigid", "settings": {"initial_speed": -2}}, "initial_speed"),
         (7.6, 32.8, 5.0, {"terrain": "bekker", "settings": {"slip_limit": 1.2}}, "slip_limit"),
         (7.6, 32.8, 5.0, {"terrain": "dem", "dem": {"lugs": -3}}, "lugs"),
