@@ -211,9 +211,13 @@ def test_replay_of_the_protocol_ends_where_the_run_did(slope_runs):
         assert got["time_to_steady"] == run.time_to_steady
         assert got["sim_time"] == pytest.approx(run.sim_time, abs=1e-9)
         assert got["v_max"] == run.v_max and got["mean_slip"] == run.mean_slip
+        assert got["accel_final"] == pytest.approx(run.accel_final, abs=1e-12)
+    # the steady window's own slope: under the bound, rising to the limit from below
+    assert 0.0 < run.accel_final < st.steady_threshold
     half = full.trajectory.iloc[: len(full.trajectory) // 2]
     cut = replay_protocol(half, st)
     assert cut["status"] == "timeout" and math.isnan(cut["v_max"])  # 8 s: still accelerating
+    assert cut["accel_final"] > 5 * st.steady_threshold
     assert cut["sim_time"] == pytest.approx(half["t"].iloc[-1])  # as long as it was recorded
 
 

@@ -161,6 +161,9 @@ class RunRecord:
     device: str = "cpu"
     locked: bool = False  # torque-converter lock-up at the end
     initial_speed: float = 0.0  # m/s, the warm start's (0: from rest)
+    # m/s^2, the least-squares dv/dt over the last window, the steady test's own slope: a steady
+    # reading whose accel_final / v_final is large is a slow creep under the absolute bound
+    accel_final: float = math.nan
     trajectory: pd.DataFrame | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -373,6 +376,7 @@ def simulate(
     wall = time.perf_counter() - wall0
     win = slice(-n_window, None)
     v_final = float(np.mean(vs[win])) if vs else math.nan
+    accel_final = _slope_fit(np.array(ts[win]), np.array(vs[win])) if len(vs) > 1 else math.nan
     v_max = _v_max(status, v_final)
     trajectory = None
     if st.trajectory:
@@ -399,6 +403,7 @@ def simulate(
         engine_rpm=pt.engine_rpm,
         locked=pt.locked,
         initial_speed=v0,
+        accel_final=accel_final,
         trajectory=trajectory,
     )
 
@@ -415,7 +420,8 @@ def replay_protocol(trajectory: pd.DataFrame, settings: CosimSettings) -> dict[s
     cost no simulated time: this is how the protocol's sensitivity is measured
     (``benchmarks/bench_steady.py``). Returns the record's fields: status (``timeout`` if no
     test ends it within the trajectory), reason, v_max (m/s), time_to_steady, sim_time (s, the
-    time the run would have taken), v_final, mean_slip and sinkage over the last window.
+    time the run would have taken), v_final, accel_final, mean_slip and sinkage over the last
+    window.
     """
     missing = set(TRAJECTORY_COLUMNS) - set(trajectory.columns)
     if missing:
@@ -467,6 +473,7 @@ def replay_protocol(trajectory: pd.DataFrame, settings: CosimSettings) -> dict[s
         "time_to_steady": steady_start,
         "sim_time": s_end * dt,
         "v_final": v_final,
+        "accel_final": _slope_fit(t[win], v[win]) if win.stop - win.start > 1 else math.nan,
         "mean_slip": float(np.mean(slip[win])),
         "sinkage": float(np.mean(sink[win])),
     }
