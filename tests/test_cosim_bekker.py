@@ -71,3 +71,25 @@ def test_weak_soil_on_steep_slope_is_immobilised():
     assert rec.v_max == 0.0
     assert rec.reason.startswith(("slip -> 1", "speed -> 0"))
     assert rec.v_final < 0.1  # what it actually did: no speed gained (it slid back)
+
+
+def test_a_slow_creep_is_steady_under_the_absolute_bound_alone():
+    """Up 12 deg on a weak soil (8.1 kPa, 22.7 deg) the open-driveline vehicle's front axle
+    spins while it creeps, gaining about 0.02 m/s^2 for tens of seconds: the absolute bound
+    alone reads that as steady at 0.3 m/s. Bounding dv/dt by 1 % of the speed per second as well
+    (``steady_relative``) lets no such reading through, and leaves a steady run of a gentle
+    slope as it was (the absolute bound binds there)."""
+    creep = (8.085203, 22.658733, 12.055337)
+    rec = simulate_vmax(*creep, "bekker", {"t_max": 20.0})
+    assert rec.status == "ok" and rec.v_final < 0.5
+    assert rec.accel_final / rec.v_final > 0.05  # 6 % of its speed a second: not steady
+    rel = simulate_vmax(*creep, "bekker", {"t_max": 20.0, "steady_relative": 0.01})
+    assert rel.status == "timeout" and rel.v_final > 1.4 * rec.v_final  # gained 58 % in 13 s
+    assert rel.accel_final > 0.0  # and still gaining
+    gentle = [
+        simulate_vmax(6.73, 29.74, 1.4, "bekker", {"steady_relative": r}) for r in (None, 0.01)
+    ]
+    assert gentle[0].status == gentle[1].status == "ok"
+    assert gentle[1].v_max == gentle[0].v_max and gentle[0].accel_final / gentle[0].v_max < 0.002
+    with pytest.raises(ValueError, match="steady_relative"):
+        simulate_vmax(*creep, "bekker", {"steady_relative": 0.0})

@@ -3,8 +3,10 @@
 Protocol: the HMMWV starts at rest on a plane inclined by theta (gravity rotated, driving
 straight uphill along +x), the throttle ramps to full, and the vehicle accelerates until steady
 state: the least-squares slope of v(t) over the last ``steady_window`` seconds stays below
-``steady_threshold`` with no gear shift (or lock-up change) in the window. v_max is the mean
-speed over that window.
+``steady_threshold`` with no gear shift (or lock-up change) in the window, and, where
+``steady_relative`` is set, below that fraction of the window's mean speed per second too (an
+absolute bound alone reads a slow creep at low speed as steady). v_max is the mean speed over
+that window.
 A vehicle that is not gaining speed while its mean speed is below ``immobile_speed`` (or its
 mean slip above ``immobile_slip``) is immobilised and records v_max = 0 with the reason. A run
 reaching ``t_max`` without steady state records status ``timeout`` and v_max = NaN; a
@@ -88,6 +90,9 @@ class CosimSettings:
     dt: float = 3e-3  # s, vehicle and terrain exchange step (4 ms converged, 5 ms unstable)
     t_max: float = 60.0  # s, time cap
     steady_threshold: float = 0.02  # m/s^2, |dv/dt| bound over the window
+    # 1/s: where set, |dv/dt| must also stay under this fraction of the window's mean speed per
+    # second (None: the absolute bound alone)
+    steady_relative: float | None = None
     steady_window: float = 2.0  # s
     t_min: float = 3.0  # s, earliest time for the steady and immobilised tests
     sample_interval: float = 0.02  # s, speed sampling for the tests
@@ -119,6 +124,10 @@ class CosimSettings:
             raise ValueError("initial_gear and initial_engine_rpm must be >= 0 (0: automatic)")
         if self.slip_limit is not None and not 0.0 < self.slip_limit < 1.0:
             raise ValueError(f"slip_limit must lie in (0, 1) or be null, got {self.slip_limit}")
+        if self.steady_relative is not None and not self.steady_relative > 0.0:
+            raise ValueError(
+                f"steady_relative must be > 0 (1/s) or null, got {self.steady_relative}"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> CosimSettings:
@@ -208,8 +217,9 @@ def window_verdict(
 
     Immobilised: the window's mean speed is under ``immobile_speed`` (or its mean slip over
     ``immobile_slip``) and the speed is not rising by ``steady_threshold``. Steady: the
-    least-squares |dv/dt| is under ``steady_threshold`` and no shift or lock-up change
-    (``t_last_shift``) falls inside the window.
+    least-squares |dv/dt| is under ``steady_threshold`` (and under ``steady_relative`` times
+    the window's mean speed, where set) and no shift or lock-up change (``t_last_shift``) falls
+    inside the window.
     """
     mean_v, mean_s = float(vw.mean()), float(np.mean(sw))
     accel = _slope_fit(tw, vw)
@@ -219,7 +229,10 @@ def window_verdict(
         else:
             why = f"speed -> 0 (mean speed {mean_v:.3f} m/s, mean slip {mean_s:.3f})"
         return "immobilised", why, math.nan
-    if tw[0] >= t_last_shift and abs(accel) < st.steady_threshold:
+    bound = st.steady_threshold
+    if st.steady_relative is not None:
+        bound = min(bound, st.steady_relative * abs(mean_v))
+    if tw[0] >= t_last_shift and abs(accel) < bound:
         return "ok", "steady state", float(tw[0])
     return None
 
