@@ -268,8 +268,15 @@ def step_dynamics(
     local frame), v' = v + dt a, q' = q (+) v' dt (pin.integrate on the configuration space).
     Returns (q', v', a)."""
     a = pin.aba(vm.model, data, q, v, tau, fext)
+    return (*_semi_implicit_euler(vm, q, v, a, dt), a)
+
+
+def _semi_implicit_euler(
+    vm: VehicleModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """v' = v + dt a, q' = q (+) v' dt: (q', v')."""
     v_new = v + dt * a
-    return pin.integrate(vm.model, q, v_new * dt), v_new, a
+    return pin.integrate(vm.model, q, v_new * dt), v_new
 
 
 def centre_coupling(vm: VehicleModel) -> np.ndarray:
@@ -309,8 +316,7 @@ def step_dynamics_clutched(
         float(coupling @ v), float(coupling @ a0), float(coupling @ da), limit, dt
     )
     a = a0 + t_c * da
-    v_new = v + dt * a
-    return pin.integrate(vm.model, q, v_new * dt), v_new, a, t_c
+    return (*_semi_implicit_euler(vm, q, v, a, dt), a, t_c)
 
 
 def zero_forces(model: pin.Model) -> pin.StdVec_Force:
