@@ -15,7 +15,8 @@ Prints, per run, v_max (km/h) and the simulated time the run would take under ea
 share of runs it ends, the median and longest simulated time, and, where the trajectories hold
 both fidelities of a terrain (``{terrain_id}_default.csv`` and ``_hifi.csv``), the convergence
 figures of ``bench_convergence.py`` (mean |dv| / v and class agreement) under that test.
-Everything but the window and the bound is the config's ``cosim.settings``. CPU seconds only.
+Everything but the window and the bound (and ``--relative``, the bound relative to the speed)
+is the config's ``cosim.settings``. CPU seconds only.
 """
 
 from __future__ import annotations
@@ -86,12 +87,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("dir", type=Path, help="trajectories {terrain_id}_{leg}.csv")
     p.add_argument("--windows", type=float, nargs="+", default=[1.0, 2.0, 3.0, 4.0])
     p.add_argument("--bounds", type=float, nargs="+", default=[0.04, 0.02, 0.01, 0.005])
+    p.add_argument(
+        "--relative",
+        type=float,
+        default=None,
+        help="steady_relative (1/s) for every replay: |dv/dt| also under this fraction of the"
+        " window's mean speed (default: the config's)",
+    )
     p.add_argument("--config", type=Path, default=Path("config/config.yaml"))
     p.add_argument("--out", type=Path, default=None, help="CSV of the replayed grid")
     args = p.parse_args(argv)
 
     cfg = validate_config(yaml.safe_load(args.config.read_text()))
     base = dict(cfg["cosim"].get("settings", {}))
+    if args.relative is not None:
+        base["steady_relative"] = args.relative
     runs = {}
     for f in sorted(args.dir.glob("*.csv")):
         terrain_id, _, leg = f.stem.rpartition("_")
