@@ -15,6 +15,7 @@ from gspknn.cosim.dem_terrain import DemTerrain, DemTerrainSettings, wheel_clear
 from gspknn.cosim.run import simulate
 from gspknn.cosim.terrains import (
     BekkerSoil,
+    DugIn,
     RolledBack,
     WheelGeometry,
     WheelKinematics,
@@ -328,6 +329,53 @@ def test_wheel_rolling_back_past_the_rear_wall_raises_rolled_back() -> None:
             t.step(3e-3)
             x += v * 3e-3
     assert -0.32 < x < -0.29  # raised at the first exchange step past the wall
+
+
+def test_wheel_sunk_through_the_bed_floor_raises_dug_in() -> None:
+    """The floor holds the grains but not the tyre: a wheel below the floor (here wholly, so
+    that it overlaps no grain and the solver steps on undisturbed) has dug through the bed, and
+    the terrain says so instead of letting it sink on."""
+    t = DemTerrain(GEOM, MICRO, 12.0, SMALL, dt=3e-3, n_wheels=1, seed=2)
+    t.contact(_kin(0.0, GEOM.radius, 0.0, 0.0, 0.0))
+    t.step(3e-3)  # on the surface: no error
+    z = -t.bed_depth - GEOM.radius - 0.01  # the tyre's top just under the floor
+    t.contact(_kin(0.0, z, 0.0, 0.0, 5.0))
+    with pytest.raises(DugIn, match=r"wheel 0 dug through the 0\.1\d\d m bed: .* 12 deg slope"):
+        t.step(3e-3)
+
+
+class _DiggingIn(_Exploding):
+    """A terrain whose bed a wheel digs through after a few steps, at a given wheel slip."""
+
+    def __init__(self, slip: float) -> None:
+        super().__init__()
+        self.slip = slip
+
+    def contact(self, wheels: WheelKinematics) -> WheelWrench:
+        w = super().contact(wheels)
+        w.slip[:] = self.slip
+        return w
+
+    def step(self, dt: float) -> None:
+        self.n += 1
+        if self.n > 40:
+            raise DugIn("wheel 0 dug through the 0.240 m bed")
+
+
+def test_a_wheel_digging_through_the_bed_ends_the_run_by_its_slip() -> None:
+    """Spinning in place (slip at the immobilised test's level over the last second) it is
+    immobilised at once, no steady window needed; at a low slip the bed was too shallow to
+    decide the run, which fails without a speed."""
+    st = CosimSettings(t_max=1.0)
+    rec = simulate(10.0, _DiggingIn(0.99), settings=st)
+    assert rec.status == "immobilised" and rec.v_max == 0.0
+    assert rec.reason.startswith("dug in: wheel 0 dug through") and "mean slip 0.990" in rec.reason
+    assert rec.sim_time < 0.2
+    rec = simulate(10.0, _DiggingIn(0.5), settings=st)
+    assert rec.status == "failed" and math.isnan(rec.v_max)
+    assert rec.reason.startswith("bed too shallow: wheel 0") and "0.500" in rec.reason
+    at_limit = simulate(10.0, _DiggingIn(st.immobile_slip), settings=st)
+    assert at_limit.status == "immobilised"
 
 
 def test_quaternion_from_matrix_matches_scipy_and_half_turns() -> None:

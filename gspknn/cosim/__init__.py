@@ -23,6 +23,7 @@ _TERRAINS = (
     "REPRESENTATIVE_PRESSURE_SINKAGE",
     "BekkerSoil",
     "BekkerWongTerrain",
+    "DugIn",
     "RigidParams",
     "RigidTerrain",
     "RolledBack",

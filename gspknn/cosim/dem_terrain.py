@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from gspknn.cosim.terrains import (
+    DugIn,
     RolledBack,
     WheelGeometry,
     WheelKinematics,
@@ -551,7 +552,8 @@ class DemTerrain:
     def _maintain(self, w: WheelKinematics) -> None:
         """Re-seed escaped grains (a scan every ``_SCAN_INTERVAL`` s of simulated time, or
         with a shift) and shift the patches whose wheel nears the front. Particle positions are
-        read from the device only then."""
+        read from the device only then. A wheel behind its patch's rear wall raises
+        ``RolledBack``, a tyre more than a grain diameter below its bed's floor ``DugIn``."""
         st = self.settings
         L, W = st.patch_length, self.width
         self._exchanges += 1
@@ -562,6 +564,18 @@ class DemTerrain:
             raise RolledBack(
                 f"wheel {self._on_patch[k]} slid back off the rear of its soil patch"
                 f" ({-wheel_xs[k]:.2f} m behind it) on the {self.slope_deg:g} deg slope"
+            )
+        # the floor holds the grains, not the tyre: a wheel that has dug the grains out from
+        # under it sinks through the floor unopposed (metres within a second) and squeezes the
+        # grains left between the floor and its tread (a blow-up at the finer grains)
+        bottom = w.position[self._on_patch, 2] - self.geometry.radius
+        floor = -self.bed_depth - 2.0 * st.radius  # a grain diameter of grace below the floor
+        if (bottom < floor).any():
+            k = int(np.argmin(bottom))
+            raise DugIn(
+                f"wheel {self._on_patch[k]} dug through the {self.bed_depth:.3f} m bed: its"
+                f" tyre is {-bottom[k]:.3f} m below the surface on the {self.slope_deg:g} deg"
+                " slope"
             )
         shifting = bool((wheel_xs > L - st.lead).any())
         if not shifting and self._exchanges % self._scan_every:

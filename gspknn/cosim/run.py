@@ -12,8 +12,11 @@ mean slip above ``immobile_slip``) is immobilised and records v_max = 0 with the
 reaching ``t_max`` without steady state records status ``timeout`` and v_max = NaN; a
 non-finite state or a tipped chassis records ``failed`` and v_max = NaN. A vehicle that slides
 back off a terrain of finite extent (``RolledBack``: the DEM patches only move forward) cannot
-hold its position on the slope and is immobilised at once, with that reason. No other value
-is ever substituted.
+hold its position on the slope and is immobilised at once, with that reason. A wheel that digs
+through a terrain of finite depth (``DugIn``: the tyre sinks past the DEM bed's floor) ends the
+run at once too: immobilised (dug in) if the vehicle's mean slip over the last second is at
+``immobile_slip``, failed (the bed too shallow to decide) otherwise. No other value is ever
+substituted.
 
 Warm start (``CosimSettings.initial_speed`` > 0): the vehicle starts rolling without slip at
 that speed at full throttle, in a given (or the shift logic's) gear and lock-up state. The DEM
@@ -46,6 +49,7 @@ if TYPE_CHECKING:  # pandas only for the optional trajectory (the GPU machine la
     import pandas as pd
 
 from gspknn.cosim.terrains import (
+    DugIn,
     RigidParams,
     RolledBack,
     Terrain,
@@ -237,6 +241,19 @@ def window_verdict(
     return None
 
 
+def _dug_in_verdict(exc: DugIn, slips: list[float], st: CosimSettings) -> tuple[str, str]:
+    """Status and reason of a run whose wheel dug through a finite bed (``DugIn``): immobilised
+    where the mean slip of the last second's samples (``sample_interval`` apart) reaches
+    ``immobile_slip``, the wheels spinning in place or the vehicle sliding back; failed
+    otherwise, as the bed was too shallow to tell what the vehicle would do."""
+    n = max(1, round(1.0 / st.sample_interval))
+    recent = slips[-n:]
+    mean_s = float(np.mean(recent)) if recent else math.nan
+    if mean_s >= st.immobile_slip:
+        return "immobilised", f"dug in: {exc} (mean slip {mean_s:.3f} over the last second)"
+    return "failed", f"bed too shallow: {exc} at mean slip {mean_s:.3f} (last second)"
+
+
 def simulate(
     slope_deg: float,
     terrain: Terrain,
@@ -317,6 +334,9 @@ def simulate(
             except RolledBack as exc:
                 status, reason = "immobilised", f"rolled back: {exc}"
                 break
+            except DugIn as exc:
+                status, reason = _dug_in_verdict(exc, slips, st)
+                break
             except failures as exc:  # a terrain that blew up: a failed run, never a number
                 status, reason = "failed", f"terrain: {exc}"
                 break
@@ -350,6 +370,9 @@ def simulate(
                 terrain.step(dt)
             except RolledBack as exc:
                 status, reason = "immobilised", f"rolled back: {exc}"
+                break
+            except DugIn as exc:
+                status, reason = _dug_in_verdict(exc, [*slips, float(wrench.slip.mean())], st)
                 break
             except failures as exc:
                 status, reason = "failed", f"terrain: {exc}"

@@ -78,6 +78,15 @@ class RolledBack(Exception):
     alone climb. The protocol records it as immobilised (v_max = 0) with this reason."""
 
 
+class DugIn(Exception):
+    """A terrain of finite depth (the DEM bed) has lost a wheel through its floor: the tyre,
+    spinning, has thrown the grains out from under it and sunk past the floor, which holds the
+    grains but not the tyre. From here on the bed no longer stands for the soil below it. The
+    protocol records the run as immobilised (dug in) where the vehicle's mean slip over the
+    last second was at the immobilised test's ``immobile_slip``, and as failed (the bed too
+    shallow to decide the run) otherwise."""
+
+
 @runtime_checkable
 class Terrain(Protocol):
     """The co-simulation's terrain contract (see the module docstring)."""
