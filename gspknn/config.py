@@ -28,7 +28,7 @@ SIMULATOR_VERSION = "2026.12-2"
 #: the ids of DEM runs, so a change to the DEM terrain alone reruns the DEM co-simulations and
 #: keeps the rigid and Bekker-Wong ones. 2026.12-1: the wheel is set down touching the highest
 #: grain under its tyre (before: at one radius above the bed's mean surface, often in a grain).
-#: 2026.12-2: a tyre more than a grain diameter below the bed's floor ends the run (``DugIn``;
+#: 2026.12-2: a tyre below the bed's floor ends the run (``DugIn``;
 #: before, the wheel sank on through the floor until the chassis tipped or the grains blew up).
 DEM_TERRAIN_VERSION = "2026.12-2"
 

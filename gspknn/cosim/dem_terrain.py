@@ -553,7 +553,7 @@ class DemTerrain:
         """Re-seed escaped grains (a scan every ``_SCAN_INTERVAL`` s of simulated time, or
         with a shift) and shift the patches whose wheel nears the front. Particle positions are
         read from the device only then. A wheel behind its patch's rear wall raises
-        ``RolledBack``, a tyre more than a grain diameter below its bed's floor ``DugIn``."""
+        ``RolledBack``, a tyre below its bed's floor ``DugIn``."""
         st = self.settings
         L, W = st.patch_length, self.width
         self._exchanges += 1
@@ -567,10 +567,11 @@ class DemTerrain:
             )
         # the floor holds the grains, not the tyre: a wheel that has dug the grains out from
         # under it sinks through the floor unopposed (metres within a second) and squeezes the
-        # grains left between the floor and its tread (a blow-up at the finer grains)
+        # grains left between the floor and its tread (a blow-up at the finer grains). No steady
+        # run has come within 40 mm of it (docs/cosimulation.md, "The validation terrains with
+        # the centre differential locked")
         bottom = w.position[self._on_patch, 2] - self.geometry.radius
-        floor = -self.bed_depth - 2.0 * st.radius  # a grain diameter of grace below the floor
-        if (bottom < floor).any():
+        if (bottom < -self.bed_depth).any():
             k = int(np.argmin(bottom))
             raise DugIn(
                 f"wheel {self._on_patch[k]} dug through the {self.bed_depth:.3f} m bed: its"
