@@ -42,8 +42,10 @@ def test_timeout_records_nan_not_a_number_made_up():
     tr = rec.trajectory
     cols = ["t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y", "step"]
     spins = ["spin_FL", "spin_FR", "spin_RL", "spin_RR"]
-    assert list(tr.columns) == [*cols, "t_shift", *spins, "centre_clutch"]
+    sinks = ["sinkage_FL", "sinkage_FR", "sinkage_RL", "sinkage_RR"]
+    assert list(tr.columns) == [*cols, "t_shift", *spins, "centre_clutch", *sinks]
     assert (tr["centre_clutch"] == 0.0).all()  # open centre differential by default
+    assert np.allclose(tr[sinks].mean(axis=1), tr["sinkage"])  # the mean column is theirs
     # on dry rigid ground the driven wheels roll at the vehicle's speed plus a little slip,
     # all four alike (straight line, equal torques)
     rim = tr[["spin_FL", "spin_FR", "spin_RL", "spin_RR"]].to_numpy() * HMMWVParams().tire_radius
@@ -188,6 +190,23 @@ def test_traction_control_keeps_the_steady_state_and_caps_spin():
     assert tighter.v_max < tight.v_max < free.v_max
     with pytest.raises(ValueError, match="slip_limit"):
         simulate_vmax(7.6, 32.8, 15.0, "bekker", {"slip_limit": 1.5})
+
+
+def test_trajectory_keeps_each_wheels_sinkage():
+    """On Bekker-Wong soil the trajectory's per-wheel sinkage averages to its ``sinkage``
+    column, the two wheels of an axle sink alike on the straight run, and while the vehicle
+    accelerates the load it transfers to the rear axle sinks the rear wheels deeper."""
+    rec = simulate_vmax(7.6, 32.8, 0.0, "bekker", {"t_max": 2.0, "trajectory": True})
+    tr = rec.trajectory
+    sinks = ["sinkage_FL", "sinkage_FR", "sinkage_RL", "sinkage_RR"]
+    assert np.allclose(tr[sinks].mean(axis=1), tr["sinkage"], rtol=1e-12, atol=0.0)
+    assert (tr["sinkage"] > 0.01).all()
+    assert np.allclose(tr["sinkage_FL"], tr["sinkage_FR"]) and np.allclose(
+        tr["sinkage_RL"], tr["sinkage_RR"]
+    )
+    late = tr["t"] > 1.0  # past the launch: accelerating at full throttle
+    assert (tr.loc[late, "v"].diff().dropna() > 0).all()
+    assert (tr.loc[late, "sinkage_RL"] > tr.loc[late, "sinkage_FL"] + 0.005).all()
 
 
 @pytest.fixture(scope="module")

@@ -190,3 +190,24 @@ def test_trajectory_plot_shows_each_axles_rim_speed() -> None:
     np.testing.assert_allclose(lines["vehicle"].get_ydata(), 3.6 * (2.0 - 0.4 * t))
     bare = plot_trajectory(traj, record).axes[0].get_lines()  # no radius, no rims
     assert [ln.get_label() for ln in bare] == ["vehicle", "v_max"]
+    assert [ln.get_label() for ln in plot_trajectory(traj, record).axes[2].get_lines()] == ["mean"]
+
+
+def test_trajectory_plot_shows_each_axles_sinkage() -> None:
+    """With the wheels' sinkage in the trajectory, the front and rear axles' (cm) are drawn
+    beside the mean: a rear axle digging in while the front one rises out parts them."""
+    from gspknn.cosim.stage import plot_trajectory
+
+    t = np.linspace(0.02, 3.0, 150)
+    front, rear = 0.22 - 0.05 * t, 0.22 + 0.03 * t
+    traj = pd.DataFrame(
+        {"t": t, "v": 0.5 - 0.3 * t, "slip": 0.98, "sinkage": 0.5 * (front + rear),
+         "sinkage_FL": front, "sinkage_FR": front, "sinkage_RL": rear, "sinkage_RR": rear}
+    )  # fmt: skip
+    record = {"status": "immobilised", "v_kmh": 0.0, "terrain": "dem", "c_kpa": 9.6,
+              "phi_deg": 18.2, "slope_deg": 9.4, "time_to_steady": float("nan")}  # fmt: skip
+    lines = {ln.get_label(): ln for ln in plot_trajectory(traj, record).axes[2].get_lines()}
+    assert set(lines) == {"mean", "front", "rear"}
+    np.testing.assert_allclose(lines["front"].get_ydata(), 100.0 * front)
+    np.testing.assert_allclose(lines["rear"].get_ydata(), 100.0 * rear)
+    np.testing.assert_allclose(lines["mean"].get_ydata(), 50.0 * (front + rear))

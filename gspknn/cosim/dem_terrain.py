@@ -575,8 +575,8 @@ class DemTerrain:
             k = int(np.argmin(bottom))
             raise DugIn(
                 f"wheel {self._on_patch[k]} dug through the {self.bed_depth:.3f} m bed: its"
-                f" tyre is {-bottom[k]:.3f} m below the surface on the {self.slope_deg:g} deg"
-                " slope"
+                f" tyre reaches {-bottom[k]:.3f} m below the surface on the"
+                f" {self.slope_deg:g} deg slope"
             )
         shifting = bool((wheel_xs > L - st.lead).any())
         if not shifting and self._exchanges % self._scan_every:

@@ -203,8 +203,11 @@ def _slope_fit(t: np.ndarray, v: np.ndarray) -> float:
 TRAJECTORY_COLUMNS = ("t", "v", "slip", "sinkage", "gear", "engine_rpm", "throttle", "x", "y",
                       "step", "t_shift")  # fmt: skip
 SPIN_COLUMNS = tuple(f"spin_{c}" for c in CORNERS)
-# and the centre differential's clutch torque on the front propshaft (N m; 0 when open)
+# and the centre differential's clutch torque on the front propshaft (N m; 0 when open), then
+# each wheel's sinkage (m; the ``sinkage`` column is their mean, which hides one axle digging
+# in while the chassis pitches the other out)
 DRIVELINE_COLUMNS = ("centre_clutch",)
+SINKAGE_COLUMNS = tuple(f"sinkage_{c}" for c in CORNERS)
 
 
 def _v_max(status: str, v_final: float) -> float:
@@ -388,7 +391,7 @@ def simulate(
                 slip_now, sink_now = float(wrench.slip.mean()), float(wrench.sinkage.mean())
                 traj.append((t + dt, vx, slip_now, sink_now, pt.gear, pt.engine_rpm, throttle,
                              float(q[0]), float(q[1]), step, t_last_shift, *v[iv_w],
-                             t_clutch))  # fmt: skip
+                             t_clutch, *wrench.sinkage))  # fmt: skip
             if step % check_every:
                 continue
             if not (
@@ -416,7 +419,7 @@ def simulate(
     v_max = _v_max(status, v_final)
     trajectory = None
     if st.trajectory:
-        cols = [*TRAJECTORY_COLUMNS, *SPIN_COLUMNS, *DRIVELINE_COLUMNS]
+        cols = [*TRAJECTORY_COLUMNS, *SPIN_COLUMNS, *DRIVELINE_COLUMNS, *SINKAGE_COLUMNS]
         import pandas as pd
 
         trajectory = pd.DataFrame(traj, columns=cols)

@@ -123,10 +123,11 @@ def plot_trajectory(
 ) -> Any:
     """Speed, slip and sinkage against time, with the steady window and v_max marked; with
     ``tire_radius`` (m) and the trajectory's wheel spins, the front and rear axles' rim speeds
-    beside the vehicle's speed (one axle spinning while the other stalls shows there)."""
+    beside the vehicle's speed (one axle spinning while the other stalls shows there), and with
+    its wheels' sinkage the front and rear axles' beside the mean."""
     from matplotlib.figure import Figure
 
-    from gspknn.cosim.run import SPIN_COLUMNS  # FL, FR, RL, RR
+    from gspknn.cosim.run import SINKAGE_COLUMNS, SPIN_COLUMNS  # FL, FR, RL, RR
 
     fig = Figure(figsize=(8, 6.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
@@ -148,7 +149,11 @@ def plot_trajectory(
         axes[1].plot(t, traj["slip"], lw=1.0)
     axes[1].set_ylabel("mean slip")
     if "sinkage" in traj:
-        axes[2].plot(t, traj["sinkage"] * 100.0, lw=1.0)
+        axes[2].plot(t, traj["sinkage"] * 100.0, lw=1.0, label="mean")
+    if all(c in traj for c in SINKAGE_COLUMNS):
+        for axle, cols in (("front", SINKAGE_COLUMNS[:2]), ("rear", SINKAGE_COLUMNS[2:])):
+            axes[2].plot(t, traj[list(cols)].mean(axis=1) * 100.0, lw=0.8, ls=":", label=axle)
+        axes[2].legend(loc="lower right")
     axes[2].set_ylabel("sinkage (cm)")
     axes[2].set_xlabel("time (s)")
     fig.suptitle(
