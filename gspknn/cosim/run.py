@@ -244,11 +244,17 @@ def window_verdict(
     return None
 
 
-def _dug_in_verdict(exc: DugIn, slips: list[float], st: CosimSettings) -> tuple[str, str]:
-    """Status and reason of a run whose wheel dug through a finite bed (``DugIn``): immobilised
-    where the mean slip of the last second's samples (``sample_interval`` apart) reaches
-    ``immobile_slip``, the wheels spinning in place or the vehicle sliding back; failed
-    otherwise, as the bed was too shallow to tell what the vehicle would do."""
+def _terrain_verdict(exc: Exception, slips: list[float], st: CosimSettings) -> tuple[str, str]:
+    """Status and reason of a run its terrain ended (module docstring). ``RolledBack``:
+    immobilised. ``DugIn`` (a wheel through a finite bed): immobilised where the mean slip of
+    the last second's samples (``slips``, ``sample_interval`` apart) reaches ``immobile_slip``,
+    the wheels spinning in place or the vehicle sliding back; failed otherwise, as the bed was
+    too shallow to tell what the vehicle would do. Anything else (one of the terrain's
+    ``failure_types``, a blow-up): failed, never a number."""
+    if isinstance(exc, RolledBack):
+        return "immobilised", f"rolled back: {exc}"
+    if not isinstance(exc, DugIn):
+        return "failed", f"terrain: {exc}"
     n = max(1, round(1.0 / st.sample_interval))
     recent = slips[-n:]
     mean_s = float(np.mean(recent)) if recent else math.nan
@@ -327,21 +333,17 @@ def simulate(
     vx = 0.0
     rc = np.eye(3)
     # a diverging run is caught by the finiteness check below and recorded as failed
-    failures = getattr(terrain, "failure_types", ())
+    # the errors by which a terrain ends a run (``_terrain_verdict``): a blow-up of one of its
+    # failure types, a vehicle that rolled back off it or dug through it
+    ends = (RolledBack, DugIn, *getattr(terrain, "failure_types", ()))
     with np.errstate(invalid="ignore", over="ignore"):
         for step in range(1, n_steps + 1):
             t = (step - 1) * dt
             pos, rot, lin, ang, rc = wheel_states(vm, q, v)
             try:
                 wrench = terrain.contact(WheelKinematics(pos, rot, lin, ang))
-            except RolledBack as exc:
-                status, reason = "immobilised", f"rolled back: {exc}"
-                break
-            except DugIn as exc:
-                status, reason = _dug_in_verdict(exc, slips, st)
-                break
-            except failures as exc:  # a terrain that blew up: a failed run, never a number
-                status, reason = "failed", f"terrain: {exc}"
+            except ends as exc:
+                status, reason = _terrain_verdict(exc, slips, st)
                 break
             vx = float(rc[0] @ v[:3])
             throttle = throttle_of(t, vx)
@@ -371,14 +373,8 @@ def simulate(
                 )
             try:
                 terrain.step(dt)
-            except RolledBack as exc:
-                status, reason = "immobilised", f"rolled back: {exc}"
-                break
-            except DugIn as exc:
-                status, reason = _dug_in_verdict(exc, [*slips, float(wrench.slip.mean())], st)
-                break
-            except failures as exc:
-                status, reason = "failed", f"terrain: {exc}"
+            except ends as exc:
+                status, reason = _terrain_verdict(exc, [*slips, float(wrench.slip.mean())], st)
                 break
             if progress is not None and step % progress_every == 0:
                 progress(t + dt, vx)
