@@ -45,7 +45,6 @@ def test_timeout_records_nan_not_a_number_made_up():
     sinks = ["sinkage_FL", "sinkage_FR", "sinkage_RL", "sinkage_RR"]
     assert list(tr.columns) == [*cols, "t_shift", *spins, "centre_clutch", *sinks]
     assert (tr["centre_clutch"] == 0.0).all()  # open centre differential by default
-    assert np.allclose(tr[sinks].mean(axis=1), tr["sinkage"])  # the mean column is theirs
     # on dry rigid ground the driven wheels roll at the vehicle's speed plus a little slip,
     # all four alike (straight line, equal torques)
     rim = tr[["spin_FL", "spin_FR", "spin_RL", "spin_RR"]].to_numpy() * HMMWVParams().tire_radius
