@@ -74,6 +74,7 @@ from gspknn.dem import MicroParams, scale_to_radius  # noqa: E402
 from gspknn.evaluation.metrics import class_edges, speed_classes  # noqa: E402
 
 KEEP = ("v_kmh", "status", "reason", "mean_slip", "sinkage", "sim_time", "particles", "v_final")
+KEEP += ("bed_depth",)
 KEEP += ("micro_kn", "micro_mu", "micro_mu_r", "micro_cohesion")  # the set the run used
 
 
@@ -117,6 +118,8 @@ def _run(task: tuple) -> dict:
     out["wall_s"] = time.perf_counter() - t0
     out["device"] = rec.get("device")
     out["vehicle"] = json.dumps(params.get("vehicle", {}), sort_keys=True)  # its overrides
+    dem = {k: v for k, v in params["dem"].items() if k != "device"}  # e.g. a bed's depth
+    out["dem"] = json.dumps(dem, sort_keys=True)
     return out
 
 

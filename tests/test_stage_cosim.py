@@ -124,6 +124,10 @@ def test_fixed_micro_parameters_drive_the_dem_run_and_are_recorded() -> None:
         assert recs[coh]["micro_cohesion"] == coh
         assert recs[coh]["micro_mu_r"] == 0.1
         assert recs[coh]["particles"] > 0
+        # the settled bed's depth, near the nominal 0.32 m (the grains settle to their own
+        # packing), and the resting wheel above its floor
+        assert 0.8 * 0.32 < recs[coh]["bed_depth"] < 1.3 * 0.32
+        assert recs[coh]["sinkage"] < recs[coh]["bed_depth"]
     print({k: (r["status"], r["sinkage"]) for k, r in recs.items()})
     assert recs[1.0e5]["sinkage"] < recs[0.0]["sinkage"]
 

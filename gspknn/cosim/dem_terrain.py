@@ -278,6 +278,7 @@ class DemTerrain:
         self._torque: np.ndarray | None = None
         self._template: np.ndarray | None = None
         self._bed_cache: tuple[np.ndarray, np.ndarray, float] | None = None
+        self.bed_depth = math.nan  # m, the settled bed's depth, once built (the floor's z is -it)
         self._rng = np.random.default_rng([self.seed, 41])
         self._exchanges = 0
         self._scan_every = max(1, round(_SCAN_INTERVAL / self.dt_exchange))

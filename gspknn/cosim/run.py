@@ -171,6 +171,9 @@ class RunRecord:
     gear: int
     engine_rpm: float
     particles: int = 0
+    # m, the DEM bed's settled depth: its floor lies this far below the surface, and a tyre
+    # that reaches it ends the run (``DugIn``); NaN off the DEM terrain
+    bed_depth: float = math.nan
     device: str = "cpu"
     locked: bool = False  # torque-converter lock-up at the end
     initial_speed: float = 0.0  # m/s, the warm start's (0: from rest)
@@ -581,6 +584,7 @@ def simulate_vmax(
     rec.wall_time += pre_wall
     if terrain == "dem":
         rec.particles = terr.stats.particles  # type: ignore[attr-defined]
+        rec.bed_depth = terr.bed_depth  # type: ignore[attr-defined]
         rec.device = terr.solver.device if terr.solver is not None else "n/a"  # type: ignore
     return rec
 
