@@ -72,7 +72,8 @@ cosim:
   terrain: bekker                # rigid | bekker | dem (Warp DEM; needs the calibration)
   settings: {}                   # protocol: dt, t_max, steady_threshold, steady_window, ...
   vehicle: {}                    # overrides of the HMMWV parameters (Chrono's by default; e.g.
-                                 # {powertrain: {centre_lock_torque: .inf}} locks the centre diff.)
+                                 # {powertrain: {centre_lock_torque: 1.0e+9}} locks the centre diff.;
+                                 # finite: JSON, which carries the settings, has no .inf)
   dem: {}                        # DEM terrain fidelity (gspknn.cosim.dem_terrain defaults)
 
 # MLflow tracking on a SQLite store under results/ (no server).

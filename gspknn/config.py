@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -128,12 +129,29 @@ def check_consistency(config: dict[str, Any]) -> dict[str, Any]:
     Run after the schema check (``snakemake.utils.validate`` in the workflow, or
     :func:`validate_config`); raises :class:`ConfigError` naming each field at fault.
     """
-    errors: list[str] = []
+    errors = _non_finite_errors(config, "")
     for section, node in config.items():
         errors += _semantic_errors(section, node)
     errors += _dem_grain_errors(config)
     _raise(errors, "config")
     return config
+
+
+def _non_finite_errors(node: Any, prefix: str) -> list[str]:
+    """Every infinite or NaN number in ``node``: settings travel as JSON (the rules' params,
+    the content ids' hash), and JSON has neither."""
+    if isinstance(node, dict):
+        items = [(f"{prefix}.{k}" if prefix else str(k), v) for k, v in node.items()]
+    elif isinstance(node, list | tuple):
+        items = [(f"{prefix}[{i}]", v) for i, v in enumerate(node)]
+    elif isinstance(node, float) and not math.isfinite(node):
+        hint = " (a rigid lock: any torque the driveline never reaches, e.g. 1.0e+9)"
+        hint = hint if prefix.endswith("centre_lock_torque") else ""
+        return [f"{prefix}: must be a finite number, got {node}: settings travel as JSON,"
+                f" which has no infinity or NaN{hint}"]  # fmt: skip
+    else:
+        return []
+    return [e for where, v in items for e in _non_finite_errors(v, where)]
 
 
 def _dem_grain_errors(config: dict[str, Any]) -> list[str]:
@@ -177,6 +195,7 @@ def validate_section(section: str, node: Any) -> Any:
         raise ConfigError(f"unknown config section {section!r}")
     given = set(node) if isinstance(node, dict) else None
     errors = _schema_errors(node, schema["properties"][section], section)
+    errors += _non_finite_errors(node, section)
     if not errors:
         errors = _semantic_errors(section, node, given)
     _raise(errors, f"config section {section!r}")

@@ -47,6 +47,24 @@ def test_bad_value_names_the_field(path, value, field) -> None:
     assert field in str(err.value)
 
 
+def test_infinite_and_nan_settings_are_refused_by_name() -> None:
+    """JSON (the rules' params, the ids' hash) has no infinity: the config says so by field,
+    with the finite form of a rigid centre lock, instead of failing in the hash."""
+    cfg = copy.deepcopy(load_config())
+    cfg["cosim"]["vehicle"] = {"powertrain": {"centre_lock_torque": float("inf")}}
+    cfg["sampling"]["slope_deg"] = [0.0, float("nan")]
+    with pytest.raises(ConfigError) as err:
+        validate_config(cfg)
+    msg = str(err.value)
+    assert "cosim.vehicle.powertrain.centre_lock_torque: must be a finite number" in msg
+    assert "e.g. 1.0e+9" in msg and "sampling.slope_deg[1]" in msg
+    lock = {"terrain": "bekker", "vehicle": {"powertrain": {"centre_lock_torque": float("inf")}}}
+    with pytest.raises(ConfigError, match="cosim.vehicle.powertrain.centre_lock_torque"):
+        validate_section("cosim", lock)
+    lock["vehicle"]["powertrain"]["centre_lock_torque"] = 1e9  # the finite rigid lock passes
+    assert validate_section("cosim", lock)["vehicle"]["powertrain"]["centre_lock_torque"] == 1e9
+
+
 def test_unknown_key_and_geotiff_without_paths() -> None:
     cfg = load_config()
     cfg["sampling"]["sizez"] = [1]

@@ -115,5 +115,11 @@ def test_centre_lock_carries_the_gripping_axle_where_the_open_one_spins():
             assert (tr.loc[late, "centre_clutch"] < -100.0).all()  # more than Chrono's limit
     v = {k: r["v"] for k, r in at.items()}
     assert v[None] < 2.5 and v[100.0] > 1.5 * v[None] and v[math.inf] > 1.5 * v[100.0]
+    # the config's finite rigid lock (JSON has no infinity) is the same run, to the bit
+    finite = _split_mu_run(1.0e9, 8.0, 6.0).iloc[-1]
+    assert (
+        finite["v"] == at[math.inf]["v"]
+        and finite["centre_clutch"] == at[math.inf]["centre_clutch"]
+    )
     even = [_split_mu_run(lock, 0.0, 4.0, uniform=True)["v"].iloc[-1] for lock in (None, math.inf)]
     assert even[1] == pytest.approx(even[0], rel=1e-3)
