@@ -140,18 +140,15 @@ def check_consistency(config: dict[str, Any]) -> dict[str, Any]:
 def _non_finite_errors(node: Any, prefix: str) -> list[str]:
     """Every infinite or NaN number in ``node``: settings travel as JSON (the rules' params,
     the content ids' hash), and JSON has neither."""
-    if isinstance(node, dict):
-        items = [(f"{prefix}.{k}" if prefix else str(k), v) for k, v in node.items()]
-    elif isinstance(node, list | tuple):
-        items = [(f"{prefix}[{i}]", v) for i, v in enumerate(node)]
-    elif isinstance(node, float) and not math.isfinite(node):
-        hint = " (a rigid lock: any torque the driveline never reaches, e.g. 1.0e+9)"
-        hint = hint if prefix.endswith("centre_lock_torque") else ""
-        return [f"{prefix}: must be a finite number, got {node}: settings travel as JSON,"
-                f" which has no infinity or NaN{hint}"]  # fmt: skip
-    else:
+    if isinstance(node, dict | list | tuple):
+        items = node.items() if isinstance(node, dict) else enumerate(node)
+        return [e for k, v in items for e in _non_finite_errors(v, _path(prefix, [k]))]
+    if not (isinstance(node, float) and not math.isfinite(node)):
         return []
-    return [e for where, v in items for e in _non_finite_errors(v, where)]
+    # e.g. a rigid centre lock: any torque the driveline never reaches
+    hint = " (for no limit, a limit never reached, e.g. 1.0e+9)" if math.isinf(node) else ""
+    return [f"{prefix}: must be a finite number, got {node}: settings travel as JSON, which"
+            f" has no infinity or NaN{hint}"]  # fmt: skip
 
 
 def _dem_grain_errors(config: dict[str, Any]) -> list[str]:
